@@ -1,0 +1,1 @@
+"""EA-Nav core: embodiment, geometry, augmentation, model, policy runtime, simulator."""

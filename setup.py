@@ -1,0 +1,37 @@
+"""ea_nav: builds with colcon (ament_python) on a ROS machine and installs with pip elsewhere."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'ea_nav'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=['ea_nav_core*', 'ea_nav_ros*', 'msg_adapters*']),
+    package_data={'ea_nav_core': ['checkpoints/*.safetensors', 'checkpoints/*.md']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.py')),
+        (f'share/{PACKAGE}/bags', glob('bags/*.md')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='ea_nav developers',
+    maintainer_email='ea-nav@example.com',
+    description='Embodiment-aware visual navigation (EA-Nav) for ROS 2 Jazzy',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    entry_points={
+        'console_scripts': [
+            'ea_nav_node = ea_nav_ros.node:main',
+            'ea_nav_sim_bridge = ea_nav_ros.sim_bridge:main',
+            'ea-nav-replay = ea_nav_ros.replay:main',
+            'ea-nav-demo = ea_nav_ros.demo:main',
+            'ea-nav = ea_nav_core.cli:main',
+        ],
+    },
+)
