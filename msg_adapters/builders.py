@@ -1,0 +1,319 @@
+"""numpy -> ROS messages, for the node and the bag recorder.
+
+Every builder takes ``types``: None for rclpy message classes, or a rosbags Typestore for
+rosbags dataclasses (what ``Typestore.serialize_cdr`` writes to a bag). All of them go
+through :func:`msg_adapters.factory.new_message`, so both kinds are built by the same code.
+Stamps are integer nanoseconds; frames are named by the caller (e.g. ``camera_color_optical``,
+``odom``, ``base_link``).
+"""
+
+import math
+
+import cv2
+import numpy as np
+
+from msg_adapters import compressed_depth
+from msg_adapters.errors import AdapterError
+from msg_adapters.factory import byte_sequence, float64_sequence, new_message
+from msg_adapters.poses import yaw_to_quaternion
+from msg_adapters.stamps import ns_to_stamp, stamp_to_ns
+
+__all__ = [
+    'depth_to_compressed_depth',
+    'depth_to_image',
+    'intrinsics_to_camera_info',
+    'ns_to_stamp',
+    'odometry',
+    'path_msg',
+    'pose_stamped',
+    'rgb_to_compressed',
+    'rgb_to_image',
+    'stamp_to_ns',
+    'twist',
+    'twist_stamped',
+]
+
+# encoding -> (channels, cv2 conversion from RGB or None)
+_FROM_RGB = {
+    'rgb8': (3, None),
+    'bgr8': (3, cv2.COLOR_RGB2BGR),
+    'rgba8': (4, cv2.COLOR_RGB2RGBA),
+    'bgra8': (4, cv2.COLOR_RGB2BGRA),
+    'mono8': (1, cv2.COLOR_RGB2GRAY),
+}
+_DEPTH_BYTES = {'16UC1': 2, 'mono16': 2, '32FC1': 4}
+_MAX_MM = 65535
+
+
+def _header(types, stamp_ns: int, frame_id: str):
+    if not isinstance(frame_id, str):
+        raise AdapterError(f'frame_id: expected a string, found {type(frame_id).__name__}')
+    return new_message(
+        types, 'std_msgs/msg/Header', stamp=ns_to_stamp(stamp_ns, types), frame_id=frame_id
+    )
+
+
+def _finite(value, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise AdapterError(f'{name}: expected a number, found {value!r}') from None
+    if not math.isfinite(number):
+        raise AdapterError(f'{name}: {number} is not finite')
+    return number
+
+
+def _check_rgb(rgb) -> np.ndarray:
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8 or 0 in rgb.shape:
+        raise AdapterError(f'rgb: expected (H, W, 3) uint8, found {rgb.shape} {rgb.dtype}')
+    return rgb
+
+
+def _check_depth(depth_m) -> np.ndarray:
+    depth = np.asarray(depth_m)
+    if depth.ndim != 2 or depth.dtype.kind != 'f' or 0 in depth.shape:
+        raise AdapterError(f'depth_m: expected (H, W) floats, found {depth.shape} {depth.dtype}')
+    return depth
+
+
+def _image(types, stamp_ns, frame_id, encoding: str, pixels: np.ndarray):
+    height, width = pixels.shape[:2]
+    return new_message(
+        types,
+        'sensor_msgs/msg/Image',
+        header=_header(types, stamp_ns, frame_id),
+        height=int(height),
+        width=int(width),
+        encoding=encoding,
+        is_bigendian=0,
+        step=int(pixels.nbytes // height),
+        data=byte_sequence(types, pixels.view(np.uint8)),
+    )
+
+
+def _compressed(types, stamp_ns, frame_id, fmt: str, payload: bytes):
+    return new_message(
+        types,
+        'sensor_msgs/msg/CompressedImage',
+        header=_header(types, stamp_ns, frame_id),
+        format=fmt,
+        data=byte_sequence(types, np.frombuffer(payload, dtype=np.uint8)),
+    )
+
+
+def _encode(ext: str, image: np.ndarray, params: list[int]) -> bytes:
+    ok, encoded = cv2.imencode(ext, image, params)
+    if not ok:
+        raise AdapterError(f'image: OpenCV could not encode {image.shape} as {ext}')
+    return encoded.tobytes()
+
+
+def rgb_to_image(rgb, stamp_ns: int, frame_id: str, encoding: str = 'rgb8', types=None):
+    """sensor_msgs/Image of an (H, W, 3) uint8 RGB array, tightly packed rows."""
+    rgb = _check_rgb(rgb)
+    if encoding not in _FROM_RGB:
+        raise AdapterError(f'encoding: {encoding!r} is not one of {", ".join(_FROM_RGB)}')
+    conversion = _FROM_RGB[encoding][1]
+    pixels = rgb if conversion is None else cv2.cvtColor(rgb, conversion)
+    return _image(types, stamp_ns, frame_id, encoding, np.ascontiguousarray(pixels))
+
+
+def rgb_to_compressed(
+    rgb, stamp_ns: int, frame_id: str, fmt: str = 'jpeg', quality: int = 90, types=None
+):
+    """sensor_msgs/CompressedImage as image_transport's compressed publisher writes it
+    (format 'rgb8; jpeg compressed bgr8'). `quality` is the JPEG quality 0-100; png ignores it
+    (lossless)."""
+    rgb = _check_rgb(rgb)
+    codec = {'jpeg': 'jpeg', 'jpg': 'jpeg', 'png': 'png'}.get(fmt)
+    if codec is None:
+        raise AdapterError(f"fmt: {fmt!r} is not 'jpeg' or 'png'")
+    if isinstance(quality, bool) or not 0 <= int(quality) <= 100:
+        raise AdapterError(f'quality: {quality!r} is outside [0, 100]')
+    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    if codec == 'jpeg':
+        payload = _encode('.jpg', bgr, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    else:
+        payload = _encode('.png', bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    return _compressed(types, stamp_ns, frame_id, f'rgb8; {codec} compressed bgr8', payload)
+
+
+def _depth_to_mm(depth: np.ndarray) -> np.ndarray:
+    """uint16 millimetres; invalid (NaN, inf, <= 0) and beyond 65.535 m become 0."""
+    with np.errstate(invalid='ignore', over='ignore'):
+        mm = np.rint(depth.astype(np.float64) * 1000.0)
+        valid = np.isfinite(mm) & (mm > 0) & (mm <= _MAX_MM)
+    return np.where(valid, mm, 0).astype('<u2')
+
+
+def depth_to_image(depth_m, stamp_ns: int, frame_id: str, encoding: str = '16UC1', types=None):
+    """sensor_msgs/Image of an (H, W) depth map [m]: 16UC1/mono16 in mm (NaN -> 0) or 32FC1."""
+    depth = _check_depth(depth_m)
+    if encoding not in _DEPTH_BYTES:
+        raise AdapterError(f'encoding: {encoding!r} is not one of {", ".join(_DEPTH_BYTES)}')
+    pixels = _depth_to_mm(depth) if _DEPTH_BYTES[encoding] == 2 else depth.astype('<f4')
+    return _image(types, stamp_ns, frame_id, encoding, np.ascontiguousarray(pixels))
+
+
+def depth_to_compressed_depth(
+    depth_m,
+    stamp_ns: int,
+    frame_id: str,
+    types=None,
+    *,
+    encoding: str = '16UC1',
+    depth_max_m: float = compressed_depth.DEFAULT_DEPTH_MAX_M,
+    depth_quantization: float = compressed_depth.DEFAULT_DEPTH_QUANTIZATION,
+):
+    """CompressedImage in compressed_depth_image_transport's format (ConfigHeader + PNG).
+
+    16UC1 (default) is lossless at 1 mm. 32FC1 stores quantised inverse depth (see
+    :mod:`msg_adapters.compressed_depth`); depth beyond `depth_max_m` becomes invalid.
+    """
+    depth = _check_depth(depth_m)
+    if encoding == '16UC1':
+        header, values = compressed_depth.pack_header(), _depth_to_mm(depth)
+    elif encoding == '32FC1':
+        if not (depth_max_m > 0 and depth_quantization > 0):
+            raise AdapterError('depth_max_m, depth_quantization: both must be > 0')
+        quant_a, quant_b = compressed_depth.quantisation(depth_max_m, depth_quantization)
+        header = compressed_depth.pack_header(quant_a, quant_b)
+        values = compressed_depth.m_to_inverse_depth(depth, quant_a, quant_b, depth_max_m)
+    else:
+        raise AdapterError(f"encoding: {encoding!r} is not '16UC1' or '32FC1'")
+    payload = header + _encode('.png', values, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    return _compressed(types, stamp_ns, frame_id, f'{encoding}; compressedDepth png', payload)
+
+
+def intrinsics_to_camera_info(
+    K, width: int, height: int, stamp_ns: int, frame_id: str, types=None
+):
+    """sensor_msgs/CameraInfo of a pinhole camera without distortion (plumb_bob, d = 0)."""
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise AdapterError(f'K: expected a finite (3, 3) matrix with fx, fy > 0, found {K}')
+    projection = np.zeros((3, 4))
+    projection[:, :3] = K
+    return new_message(
+        types,
+        'sensor_msgs/msg/CameraInfo',
+        header=_header(types, stamp_ns, frame_id),
+        height=int(height),
+        width=int(width),
+        distortion_model='plumb_bob',
+        d=float64_sequence(types, np.zeros(5)),
+        k=K.reshape(9).copy(),
+        r=np.eye(3).reshape(9),
+        p=projection.reshape(12),
+    )
+
+
+def _vector3(types, x=0.0, y=0.0, z=0.0):
+    return new_message(types, 'geometry_msgs/msg/Vector3', x=x, y=y, z=z)
+
+
+def twist(v: float, w: float, types=None):
+    """geometry_msgs/Twist with linear.x = v [m/s] and angular.z = w [rad/s] (base frame)."""
+    return new_message(
+        types,
+        'geometry_msgs/msg/Twist',
+        linear=_vector3(types, x=_finite(v, 'v')),
+        angular=_vector3(types, z=_finite(w, 'w')),
+    )
+
+
+def twist_stamped(v: float, w: float, stamp_ns: int, frame_id: str, types=None):
+    """geometry_msgs/TwistStamped of :func:`twist`."""
+    return new_message(
+        types,
+        'geometry_msgs/msg/TwistStamped',
+        header=_header(types, stamp_ns, frame_id),
+        twist=twist(v, w, types),
+    )
+
+
+def _pose(types, x: float, y: float, yaw_rad: float):
+    qx, qy, qz, qw = yaw_to_quaternion(_finite(yaw_rad, 'yaw'))
+    return new_message(
+        types,
+        'geometry_msgs/msg/Pose',
+        position=new_message(
+            types, 'geometry_msgs/msg/Point', x=_finite(x, 'x'), y=_finite(y, 'y'), z=0.0
+        ),
+        orientation=new_message(types, 'geometry_msgs/msg/Quaternion', x=qx, y=qy, z=qz, w=qw),
+    )
+
+
+def pose_stamped(x: float, y: float, yaw: float, stamp_ns: int, frame_id: str, types=None):
+    """geometry_msgs/PoseStamped at (x [m], y [m]) heading yaw [rad] in `frame_id`."""
+    return new_message(
+        types,
+        'geometry_msgs/msg/PoseStamped',
+        header=_header(types, stamp_ns, frame_id),
+        pose=_pose(types, x, y, yaw),
+    )
+
+
+def path_yaws(waypoints_xy: np.ndarray) -> np.ndarray:
+    """Heading [rad] of each waypoint along the path: the direction to the next waypoint; the
+    last one keeps the previous heading; repeated points keep the heading before them (0 for
+    a path that never moves)."""
+    count = len(waypoints_xy)
+    if count < 2:
+        return np.zeros(count)
+    steps = np.diff(waypoints_xy, axis=0)
+    moves = np.hypot(steps[:, 0], steps[:, 1]) > 1e-9
+    yaws = np.arctan2(steps[:, 1], steps[:, 0])
+    if not moves.any():
+        return np.zeros(count)
+    # carry the last moving segment's heading over repeated points (forward fill)
+    last_moving = np.maximum.accumulate(np.where(moves, np.arange(len(moves)), -1))
+    first = int(np.argmax(moves))
+    filled = yaws[np.where(last_moving >= 0, last_moving, first)]
+    return np.append(filled, filled[-1])
+
+
+def path_msg(waypoints_xy, stamp_ns: int, frame_id: str, types=None):
+    """nav_msgs/Path through (N, 2) waypoints [m] in `frame_id`, yaw along the path."""
+    points = np.asarray(waypoints_xy, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 2 or not np.all(np.isfinite(points)):
+        raise AdapterError(
+            f'waypoints_xy: expected finite (N, 2) metres, found shape {points.shape}'
+        )
+    yaws = path_yaws(points)
+    poses = [
+        pose_stamped(x, y, yaw, stamp_ns, frame_id, types)
+        for (x, y), yaw in zip(points.tolist(), yaws.tolist())
+    ]
+    return new_message(
+        types, 'nav_msgs/msg/Path', header=_header(types, stamp_ns, frame_id), poses=poses
+    )
+
+
+def odometry(
+    x: float,
+    y: float,
+    yaw: float,
+    v: float,
+    w: float,
+    stamp_ns: int,
+    frame_id: str = 'odom',
+    child_frame_id: str = 'base_link',
+    types=None,
+):
+    """nav_msgs/Odometry: pose (x, y, yaw) in `frame_id`, twist (v, w) in `child_frame_id`."""
+    if not isinstance(child_frame_id, str):
+        raise AdapterError(f'child_frame_id: expected a string, found {child_frame_id!r}')
+    return new_message(
+        types,
+        'nav_msgs/msg/Odometry',
+        header=_header(types, stamp_ns, frame_id),
+        child_frame_id=child_frame_id,
+        pose=new_message(
+            types, 'geometry_msgs/msg/PoseWithCovariance', pose=_pose(types, x, y, yaw)
+        ),
+        twist=new_message(
+            types, 'geometry_msgs/msg/TwistWithCovariance', twist=twist(v, w, types)
+        ),
+    )
