@@ -1,0 +1,209 @@
+"""Policy tick latency of both presets against a DINOv3-S/16 forward pass measured in the same run.
+
+    python benchmarks/policy_latency.py [--threads 2] [--ticks 12] [--device cpu]
+
+Prints median / p90 ms per ``Policy.step`` (batch 1) with the frame cache, without it (all k
+frames re-encoded), the paper preset's bare RGB + depth encoder passes, the bf16 fast path and
+its plan deviation from fp32, each also as a ratio to one fp32 forward pass of timm
+``vit_small_patch16_dinov3`` at 224 x 224 (the yardstick, measured before and after). Two gate
+cases: 'safe' (risk_threshold -1e9: no correction) and 'gate' (risk_threshold +1e9: the
+correction head and the re-check run every tick). Weights are random (no pretrained files
+here); latency does not depend on them, plan deviation does a little.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+import torch
+
+from ea_nav_core.embodiment import Embodiment
+from ea_nav_core.model import EANav, EANavConfig
+from ea_nav_core.policy import Policy
+
+# Documented tolerance of the optimised (bf16) path, from this benchmark: largest waypoint
+# difference to the fp32 plan over the run, metres, and largest distance-head difference.
+BF16_WAYPOINT_TOL_M = 0.02
+BF16_DISTANCE_TOL_M = 0.05
+
+
+def sync(device):
+    if device.type == 'cuda':
+        torch.cuda.synchronize()
+
+
+def stats_ms(samples):
+    a = np.asarray(samples) * 1e3
+    return float(np.median(a)), float(np.percentile(a, 90))
+
+
+def yardstick_ms(device, reps=15):
+    import timm
+
+    vit = (
+        timm.create_model(
+            'vit_small_patch16_dinov3', pretrained=False, img_size=224, num_classes=0
+        )
+        .eval()
+        .to(device)
+    )
+    x = torch.rand(1, 3, 224, 224, device=device)
+    times = []
+    with torch.inference_mode():
+        for i in range(reps + 3):
+            t = time.perf_counter()
+            vit(x)
+            sync(device)
+            if i >= 3:
+                times.append(time.perf_counter() - t)
+    return stats_ms(times)[0]
+
+
+def inputs(cfg, n, seed=0):
+    rng = np.random.default_rng(seed)
+    h, w = (cfg.image_size * 3) // 4, cfg.image_size  # the policy resizes: feed 4:3 frames
+    out = []
+    for _ in range(n):
+        depth = rng.uniform(0.3, 6.0, (h, w)).astype(np.float32)
+        depth[: h // 10] = np.nan
+        out.append((rng.integers(0, 256, (h, w, 3), dtype=np.uint8), depth))
+    return out
+
+
+def run_ticks(policy, frames, risk_threshold, warmup=3):
+    body = Embodiment.preset('turtlebot4')
+    times, plans = [], []
+    policy.reset()
+    for i, (rgb, depth) in enumerate(frames):
+        plan = policy.step(
+            rgb,
+            depth,
+            [2.0, 0.3],
+            body,
+            0.2 * i,
+            risk_threshold=risk_threshold,
+            max_linear_speed=0.31,
+            max_angular_speed=1.9,
+        )
+        if i >= warmup:
+            times.append(plan.tick_s)
+        plans.append(plan)
+    return stats_ms(times), plans
+
+
+def encoder_passes_ms(model, cfg, device, reps):
+    S = cfg.image_size
+    rgb = torch.rand(1, 1, 3, S, S, device=device)
+    depth = torch.rand(1, 1, S, S, device=device) * 5
+    times = []
+    with torch.inference_mode():
+        for i in range(reps + 2):
+            t = time.perf_counter()
+            model.encode_frames(rgb)
+            model.encode_depth(depth)
+            sync(device)
+            if i >= 2:
+                times.append(time.perf_counter() - t)
+    return stats_ms(times)[0]
+
+
+def params_m(module):
+    return sum(p.numel() for p in module.parameters()) / 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--threads', type=int, default=2)
+    ap.add_argument('--ticks', type=int, default=12, help='timed ticks per case (paper preset)')
+    ap.add_argument('--device', default='cpu')
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    name = (
+        torch.cuda.get_device_name(device)
+        if device.type == 'cuda'
+        else f'{platform.processor() or platform.machine()}, {args.threads} threads'
+    )
+    print(f'device: {name}; torch {torch.__version__}; batch 1')
+    y0 = yardstick_ms(device)
+    print(f'yardstick DINOv3-S/16 fp32 forward @224: {y0:.1f} ms (before)')
+    rows = []
+
+    def row(label, med, p90):
+        rows.append((label, med, p90))
+
+    for preset, ticks in (('tiny', 100), ('paper', args.ticks)):
+        torch.manual_seed(0)
+        cfg = EANavConfig.preset(preset)
+        model = EANav(cfg).eval()
+        frames = inputs(cfg, ticks + 3)
+        if preset == 'paper':
+            enc = model.input_encoder
+            p_rgb, p_depth = params_m(enc.rgb_encoder), params_m(enc.depth_encoder)
+            print(
+                f'paper params: total {params_m(model):.2f} M, RGB encoder DINOv3-S '
+                f'{p_rgb:.2f} M (frozen), depth encoder ConvNeXt-T {p_depth:.2f} M, '
+                f'rest {params_m(model) - p_rgb - p_depth:.2f} M'
+            )
+            e = encoder_passes_ms(model.to(device), cfg, device, max(5, ticks // 3))
+            row('paper  RGB+depth encoder passes fp32', e, e)
+        else:
+            print(f'tiny params: total {params_m(model):.3f} M')
+        for cache in (True, False):
+            policy = Policy(model, device=device, cache_frames=cache)
+            for case, thr in (('safe', -1e9), ('gate', 1e9)):
+                if not cache and case == 'gate':
+                    continue
+                (med, p90), plans = run_ticks(policy, frames, thr)
+                row(f'{preset:6} fp32 {"cache" if cache else "no cache"} {case}', med, p90)
+                if preset == 'paper' and cache:
+                    row(f'{preset:6} fp32 {case} / encoder passes', med / e, p90 / e)
+                if preset == 'paper' and cache and case == 'gate':
+                    ref_plans = plans
+        if preset == 'paper':
+            fast = Policy(EANav(cfg).eval(), device=device, precision='bf16')
+            fast.model.load_state_dict(model.state_dict())  # same weights, cast on copy
+            for case, thr in (('safe', -1e9), ('gate', 1e9)):
+                (med, p90), plans = run_ticks(fast, frames, thr)
+                row(f'paper  bf16 cache {case}', med, p90)
+            wp = max(
+                np.abs(a.raw_waypoints - b.raw_waypoints).max() for a, b in zip(ref_plans, plans)
+            )
+            dist = max(
+                np.abs(a.raw_distances - b.raw_distances).max() for a, b in zip(ref_plans, plans)
+            )
+            same_bin = np.mean(
+                [a.correction_deg == b.correction_deg for a, b in zip(ref_plans, plans)]
+            )
+            verdict = (
+                'within' if wp < BF16_WAYPOINT_TOL_M and dist < BF16_DISTANCE_TOL_M else 'OUTSIDE'
+            )
+            print(
+                f'bf16 vs fp32 plan: max waypoint diff {wp * 100:.2f} cm, max distance diff '
+                f'{dist * 100:.2f} cm, same correction bin {same_bin:.0%} of ticks -> '
+                f'{verdict} tolerance ({BF16_WAYPOINT_TOL_M * 100:.0f} cm / '
+                f'{BF16_DISTANCE_TOL_M * 100:.0f} cm)'
+            )
+    y1 = yardstick_ms(device)
+    y = 0.5 * (y0 + y1)
+    print(
+        f'yardstick DINOv3-S/16 fp32 forward @224: {y1:.1f} ms (after); ratios use the '
+        f'mean {y:.1f} ms'
+    )
+    print(f'{"case":44} {"median ms":>10} {"p90 ms":>8} {"med/yard":>9} {"p90/yard":>9}')
+    for label, med, p90 in rows:
+        if label.endswith('encoder passes'):
+            print(f'{label:44} {med:10.2f} {p90:8.2f}   (ratio to the encoder passes)')
+        else:
+            print(f'{label:44} {med:10.2f} {p90:8.2f} {med / y:9.2f} {p90 / y:9.2f}')
+    print(
+        'targets: tiny < 10 ms; paper fp32 cache <= 1.3x its encoder passes; paper fast path '
+        '< 0.8x yardstick'
+    )
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,109 @@
+"""EA-Nav checkpoints: one ``.safetensors`` file, the EANavConfig as JSON in its metadata.
+
+Metadata keys: ``format`` (``ea_nav/1``), ``ea_nav_config`` (EANavConfig JSON: preset,
+normalisation, frame interval, horizon dt, ...), plus any ``extra_metadata`` strings (for
+example ``trained``). Loading never unpickles anything; a file whose tensors do not match the
+config's model raises ``CheckpointError`` naming the tensor.
+"""
+
+from __future__ import annotations
+
+import os
+
+import torch
+
+from .config import EANavConfig
+from .eanav import EANav
+
+__all__ = ['CheckpointError', 'save_checkpoint', 'load_checkpoint', 'read_metadata']
+
+FORMAT = 'ea_nav/1'
+_RESERVED = ('format', 'ea_nav_config')
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, unreadable or does not match its own config."""
+
+
+def save_checkpoint(model: EANav, path, extra_metadata: dict[str, str] | None = None) -> None:
+    """Write every parameter and buffer (float32 copies) and the config to ``path``."""
+    from safetensors.torch import save_file
+
+    path = os.fspath(path)
+    if not path.endswith('.safetensors'):
+        raise ValueError(f'checkpoint path must end with .safetensors, got {path!r}')
+    metadata = {'format': FORMAT, 'ea_nav_config': model.cfg.to_json()}
+    for key, value in (extra_metadata or {}).items():
+        if key in _RESERVED:
+            raise ValueError(f'extra_metadata key {key!r} is reserved')
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise ValueError(f'extra_metadata must map str to str, got {key!r}: {value!r}')
+        metadata[key] = value
+    state = {}
+    for name, tensor in model.state_dict().items():
+        t = tensor.detach().to('cpu')
+        state[name] = (t.float() if t.is_floating_point() else t).contiguous().clone()
+    save_file(state, path, metadata=metadata)
+
+
+def read_metadata(path) -> dict[str, str]:
+    """The metadata of a checkpoint without loading its tensors."""
+    from safetensors import safe_open
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise CheckpointError(f'checkpoint {path!r} does not exist')
+    try:
+        with safe_open(path, framework='pt') as f:
+            return dict(f.metadata() or {})
+    except Exception as exc:  # safetensors raises its own error types for bad headers
+        raise CheckpointError(
+            f'checkpoint {path!r} is not a readable .safetensors file: {exc}'
+        ) from None
+
+
+def load_checkpoint(path, device: str | torch.device = 'cpu') -> EANav:
+    """Rebuild the model from the file's config and load its tensors (eval mode).
+
+    Pretrained-weight paths in the stored config are not read: the checkpoint holds every
+    weight already.
+    """
+    from safetensors.torch import load_file
+
+    path = os.fspath(path)
+    meta = read_metadata(path)
+    if meta.get('format') != FORMAT or 'ea_nav_config' not in meta:
+        raise CheckpointError(
+            f'checkpoint {path!r} has no EA-Nav metadata (format '
+            f'{meta.get("format")!r}, expected {FORMAT!r})'
+        )
+    try:
+        cfg = EANavConfig.from_json(meta['ea_nav_config'])
+    except (ValueError, TypeError) as exc:
+        raise CheckpointError(f'checkpoint {path!r}: invalid ea_nav_config: {exc}') from None
+    model = EANav(cfg, load_pretrained=False)
+    try:
+        state = load_file(path, device='cpu')
+    except Exception as exc:
+        raise CheckpointError(f'checkpoint {path!r}: cannot read tensors: {exc}') from None
+    own = model.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    if missing:
+        raise CheckpointError(
+            f'checkpoint {path!r} lacks tensor {missing[0]!r} '
+            f'({len(missing)} missing) for preset {cfg.preset_name!r}'
+        )
+    if unexpected:
+        raise CheckpointError(
+            f'checkpoint {path!r} has unexpected tensor {unexpected[0]!r} '
+            f'({len(unexpected)} unexpected) for preset {cfg.preset_name!r}'
+        )
+    for name, tensor in own.items():
+        if tuple(state[name].shape) != tuple(tensor.shape):
+            raise CheckpointError(
+                f'checkpoint {path!r}: tensor {name!r} has shape {tuple(state[name].shape)}, '
+                f'the config builds {tuple(tensor.shape)}'
+            )
+    model.load_state_dict(state, strict=True)
+    return model.to(device).eval()

@@ -1,0 +1,42 @@
+"""EA-Nav training objectives: behaviour cloning, distance regression, multi-hot bin BCE."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+__all__ = ['action_loss', 'distance_loss', 'correction_loss', 'masked_mean']
+
+
+def masked_mean(per_sample: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of (B,) values over ``mask`` (B,) bool; 0 (still on the graph) when none is set."""
+    mask = mask.to(per_sample.dtype)
+    return (per_sample * mask).sum() / mask.sum().clamp(min=1.0)
+
+
+def action_loss(pred_deltas_n: torch.Tensor, target_deltas_n: torch.Tensor) -> torch.Tensor:
+    """BC: mean squared error over (B, H, 3) normalised (dx, dy, dyaw)."""
+    return F.mse_loss(pred_deltas_n, target_deltas_n)
+
+
+def distance_loss(
+    pred_m: torch.Tensor,
+    target_m: torch.Tensor,
+    mask: torch.Tensor,
+    max_distance_m: float,
+    beta_m: float,
+) -> torch.Tensor:
+    """Huber (smooth L1, ``beta_m``) on (B, H) distances; targets clipped at ``max_distance_m``."""
+    target = target_m.clamp(max=max_distance_m)
+    per = F.smooth_l1_loss(pred_m, target, beta=beta_m, reduction='none').mean(dim=-1)
+    return masked_mean(per, mask)
+
+
+def correction_loss(
+    logits: torch.Tensor, feasible: torch.Tensor, mask: torch.Tensor
+) -> torch.Tensor:
+    """Multi-hot binary cross-entropy over (B, 19) bins, on the samples in ``mask``."""
+    per = F.binary_cross_entropy_with_logits(
+        logits, feasible.to(logits.dtype), reduction='none'
+    ).mean(dim=-1)
+    return masked_mean(per, mask)

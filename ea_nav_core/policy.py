@@ -1,0 +1,251 @@
+"""Policy runtime: camera frames + goal + embodiment -> a checked, corrected plan and a command.
+
+One ``Policy.step`` (a control tick):
+1. The current RGB frame is encoded once and kept (feature cache, keyed by sensor stamp); the
+   depth frame is encoded. The k-frame history is taken from the cache at ``frame_interval_s``
+   spacing (the frame closest to t - i * interval, less than half an interval away).
+2. Action Prediction gives the raw plan (v, w) x H and its waypoints; Spatial Perception gives
+   the raw distances. ``risky`` = min raw distance < ``risk_threshold``.
+3. Risky and ``use_correction``: Risk-Aware Correction gives p_corr (19 bins); the bin is
+   ``decode_correction(p, correction_threshold)`` (smallest |angle|, ties to the negative bin).
+   The whole raw trajectory is rotated about the robot (``rotate_trajectory(w, angle,
+   origin=(0, 0))``) and Spatial Perception re-checks the rotated plan (``distances``; the raw
+   ones stay in ``raw_distances``). No feasible bin: the final plan is to stand still (all
+   waypoints at the origin, zero actions), ``stopped`` is set and ``cmd`` is (0, 0).
+4. (v, w) of the final plan come from ``kinematics.waypoints_to_actions``: the unicycle that
+   starts at the robot (yaw 0) and passes exactly through every rotated waypoint. For a
+   rotation by a the first arc ends at heading 2 * (alpha_1 + a), so the first command turns by
+   about twice the correction over ``horizon_dt_s`` (then the plan is replanned next tick).
+   ``cmd`` = the first action, each component clamped to +-its limit when one is given.
+
+History before it is full (first ticks, or after ``reset`` / a gap): a missing slot repeats
+the next newer frame that is present (at the very start, the current frame fills every slot);
+``Plan.history_full`` is False for such ticks so the caller can decide to hold still. A stamp
+earlier than the previous one (bag loop, simulator reset) clears the history by itself.
+The embodiment is an input of every tick: it can change between ticks without a reload.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .correction import decode_correction, rotate_trajectory
+from .embodiment import Embodiment
+from .model import EANav
+from .model.checkpoint import CheckpointError, load_checkpoint
+from .model.kinematics import waypoints_to_actions
+from .model.preprocess import preprocess_depth, preprocess_rgb
+
+__all__ = ['Policy', 'Plan', 'CheckpointError']
+
+PRECISIONS = ('fp32', 'bf16')
+
+
+@dataclass(frozen=True)
+class Plan:
+    """One tick's output. Base frame (x forward, y left), robot at the origin; H = horizon."""
+
+    waypoints: np.ndarray  # (H, 2) m, final plan w1..wH
+    actions: np.ndarray  # (H, 2) (v m/s, w rad/s) of the final plan
+    distances: np.ndarray  # (H,) m, Spatial Perception on the final plan
+    raw_waypoints: np.ndarray  # (H, 2) m, Action Prediction's plan
+    raw_actions: np.ndarray  # (H, 2)
+    raw_distances: np.ndarray  # (H,) m
+    risky: bool  # min(raw_distances) < risk_threshold
+    correction_deg: float | None  # applied rotation (CCW +), None when not corrected
+    feasibility: np.ndarray | None  # (19,) p_corr over BINS_DEG, None when not evaluated
+    stopped: bool  # risky, correction on, no feasible bin -> no forward motion
+    cmd: tuple[float, float]  # (v m/s, w rad/s) to send now, clamped to the limits
+    history_full: bool  # all k history slots held a real frame at the right spacing
+    tick_s: float  # wall time of this step, s
+    stamp_s: float  # sensor stamp of the frame this plan was made from, s
+
+
+@dataclass
+class _Frame:
+    stamp_s: float
+    feats: torch.Tensor | None  # (n_f, C_enc) cached encoding
+    image: torch.Tensor | None  # (3, S, S) preprocessed, kept only without the cache
+
+
+def _check_limit(value, name: str) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f'{name} must be a finite speed > 0 or None, got {value!r}')
+    return value
+
+
+class Policy:
+    """Stateful runtime around an ``EANav`` (eval mode, no gradients)."""
+
+    def __init__(
+        self,
+        model: EANav,
+        device: str | torch.device = 'cpu',
+        *,
+        cache_frames: bool = True,
+        precision: str = 'fp32',
+    ) -> None:
+        """``cache_frames=False`` re-encodes all k frames every tick (reference / benchmark).
+
+        ``precision='bf16'`` casts the model's weights to bfloat16 in place (the fast CPU path;
+        normalisation and kinematics stay float32).
+        """
+        if not isinstance(model, EANav):
+            raise TypeError(f'Policy needs an EANav model, got {type(model).__name__}')
+        if precision not in PRECISIONS:
+            raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        if precision == 'bf16':
+            self.model.to(torch.bfloat16)
+            self.model.normaliser.float()
+        self.cfg = model.cfg
+        self.precision = precision
+        self.cache_frames = cache_frames
+        self._frames: list[_Frame] = []
+
+    @classmethod
+    def load(cls, path, device: str | torch.device = 'cpu', **kwargs) -> Policy:
+        """Policy from a ``.safetensors`` checkpoint; raises ``CheckpointError``."""
+        return cls(load_checkpoint(path, device=device), device=device, **kwargs)
+
+    def reset(self) -> None:
+        """Forget the frame history (new episode, time jump)."""
+        self._frames.clear()
+
+    # --- history -------------------------------------------------------------------------------
+    def _add_frame(self, rgb01: torch.Tensor, stamp_s: float) -> None:
+        if self._frames and stamp_s < self._frames[-1].stamp_s:
+            self.reset()  # time went backwards: the cached frames belong to another timeline
+        if self._frames and stamp_s == self._frames[-1].stamp_s:
+            self._frames.pop()  # the same frame again: replace it
+        if self.cache_frames:
+            feats = self.model.encode_frames(rgb01[None, None])[0, 0]
+            self._frames.append(_Frame(stamp_s, feats, None))
+        else:
+            self._frames.append(_Frame(stamp_s, None, rgb01))
+        dt = self.cfg.frame_interval_s
+        oldest = stamp_s - (self.cfg.history - 1) * dt - 0.5 * dt - 1e-9
+        self._frames = [f for f in self._frames if f.stamp_s >= oldest]
+
+    def _select_history(self, stamp_s: float) -> tuple[list[_Frame], bool]:
+        """k frames, oldest first, and whether every slot held a frame at the right time."""
+        dt = self.cfg.frame_interval_s
+        chosen = [self._frames[-1]]  # slot 0 = now
+        full = True
+        for i in range(1, self.cfg.history):
+            target = stamp_s - i * dt
+            best = min(self._frames, key=lambda f: abs(f.stamp_s - target))
+            if abs(best.stamp_s - target) < 0.5 * dt - 1e-6:
+                chosen.append(best)
+            else:
+                chosen.append(chosen[-1])
+                full = False
+        return chosen[::-1], full
+
+    def _history_features(self, frames: list[_Frame]) -> torch.Tensor:
+        if self.cache_frames:
+            return torch.stack([f.feats for f in frames])[None]  # (1, k, n_f, C)
+        return self.model.encode_frames(torch.stack([f.image for f in frames])[None])
+
+    # --- one tick --------------------------------------------------------------------------
+    def step(
+        self,
+        rgb,
+        depth_m,
+        goal_xy,
+        embodiment: Embodiment,
+        stamp_s: float,
+        *,
+        use_correction: bool = True,
+        risk_threshold: float = 0.5,
+        correction_threshold: float = 0.5,
+        max_linear_speed: float | None = None,
+        max_angular_speed: float | None = None,
+    ) -> Plan:
+        """Plan from the current RGB (h, w, 3) uint8, depth (h, w) m (NaN invalid), goal (2,) m
+        in the base frame, the robot's embodiment and the frames' sensor stamp (s)."""
+        t0 = time.perf_counter()
+        if not isinstance(embodiment, Embodiment):
+            raise TypeError(
+                f'embodiment must be an ea_nav_core.embodiment.Embodiment, got '
+                f'{type(embodiment).__name__}'
+            )
+        goal = np.asarray(goal_xy, dtype=np.float64).reshape(-1)
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+            raise ValueError(f'goal_xy must be 2 finite numbers (m, base frame), got {goal_xy!r}')
+        stamp_s = float(stamp_s)
+        if not math.isfinite(stamp_s):
+            raise ValueError(f'stamp_s must be finite seconds, got {stamp_s!r}')
+        for name, value in (
+            ('risk_threshold', risk_threshold),
+            ('correction_threshold', correction_threshold),
+        ):
+            if not math.isfinite(float(value)):
+                raise ValueError(f'{name} must be finite, got {value!r}')
+        v_max = _check_limit(max_linear_speed, 'max_linear_speed')
+        w_max = _check_limit(max_angular_speed, 'max_angular_speed')
+        size = self.cfg.image_size
+        rgb01 = torch.from_numpy(preprocess_rgb(rgb, size)).to(self.device)
+        depth = torch.from_numpy(preprocess_depth(depth_m, size)).to(self.device)
+        m = torch.from_numpy(embodiment.as_vector()).to(self.device)[None]
+        goal_t = torch.from_numpy(goal.astype(np.float32)).to(self.device)[None]
+
+        with torch.inference_mode():
+            self._add_frame(rgb01, stamp_s)
+            frames, full = self._select_history(stamp_s)
+            out = self.model.forward_from_cache(
+                self._history_features(frames), self.model.encode_depth(depth[None]), goal_t, m
+            )
+            raw_wp = out['waypoints'][0].double().cpu().numpy()
+            raw_act = out['actions'][0].double().cpu().numpy()
+            raw_dist = out['distances'][0].double().cpu().numpy()
+            risky = bool(raw_dist.min() < risk_threshold)
+            wp, act, dist = raw_wp, raw_act, raw_dist
+            angle, feas, stopped = None, None, False
+            if risky and use_correction:
+                logits = self.model.predict_feasibility_logits(
+                    out['context'], out['z_dist'], out['waypoints']
+                )
+                feas = torch.sigmoid(logits)[0].double().cpu().numpy()
+                angle = decode_correction(feas, correction_threshold)
+                if angle is None:
+                    stopped = True
+                    wp = np.zeros_like(raw_wp)
+                    act = np.zeros_like(raw_act)
+                elif angle != 0.0:
+                    wp = rotate_trajectory(raw_wp, angle, origin=(0.0, 0.0))
+                    act = waypoints_to_actions(torch.from_numpy(wp), self.cfg.horizon_dt_s).numpy()
+                if stopped or angle != 0.0:
+                    wp_t = torch.from_numpy(wp.astype(np.float32)).to(self.device)[None]
+                    dist = self.model.predict_distances(out['context'], wp_t, m)[0][0]
+                    dist = dist.double().cpu().numpy()
+        v, w = (0.0, 0.0) if stopped else (float(act[0, 0]), float(act[0, 1]))
+        if v_max is not None:
+            v = min(max(v, -v_max), v_max)
+        if w_max is not None:
+            w = min(max(w, -w_max), w_max)
+        return Plan(
+            waypoints=wp,
+            actions=act,
+            distances=dist,
+            raw_waypoints=raw_wp,
+            raw_actions=raw_act,
+            raw_distances=raw_dist,
+            risky=risky,
+            correction_deg=angle,
+            feasibility=feas,
+            stopped=stopped,
+            cmd=(v, w),
+            history_full=full,
+            tick_s=time.perf_counter() - t0,
+            stamp_s=stamp_s,
+        )
