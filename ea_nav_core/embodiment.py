@@ -55,7 +55,8 @@ class Embodiment:
     def from_vector(cls, m) -> Embodiment:
         m = np.asarray(m, dtype=np.float64).reshape(-1)
         if m.shape != (4,):
-            raise ValueError(f'embodiment vector must have 4 values [L, W, H, P_max], got {m.shape}')
+            raise ValueError(
+                f'embodiment vector must have 4 values [L, W, H, P_max], got {m.shape}')
         return cls(*(float(v) for v in m))
 
     def scaled(self, factor: float) -> Embodiment:
@@ -105,4 +106,5 @@ def robot_profile(name: str) -> RobotProfile:
     try:
         return ROBOT_PROFILES[name]
     except KeyError:
-        raise ValueError(f'unknown robot {name!r}; choose one of {sorted(ROBOT_PROFILES)}') from None
+        raise ValueError(
+            f'unknown robot {name!r}; choose one of {sorted(ROBOT_PROFILES)}') from None

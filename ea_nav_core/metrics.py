@@ -1,0 +1,216 @@
+"""The paper's evaluation metrics (Sec. 4.1, Tables 2-4).
+
+- Spatial Perception: TPR, TPR*, FAR, MAE (:func:`perception_metrics`).
+- Risk-Aware Correction: CSR, MDA, IoU_bin (:func:`correction_metrics`) and the random
+  correction baseline of Table 3 (:func:`random_correction_baseline`).
+- Navigation: SR, CR, SPL (:func:`navigation_metrics`).
+
+Fractions are in [0, 1] (the paper prints percent). A fraction whose denominator is empty
+(no truly high-risk sample for TPR, no episode for SR, ...) is NaN, never an exception.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ea_nav_core.correction import BINS_DEG
+
+__all__ = [
+    'Episode',
+    'correction_metrics',
+    'navigation_metrics',
+    'perception_metrics',
+    'random_correction_baseline',
+]
+
+
+def _fraction(numerator, mask) -> float:
+    n = int(np.count_nonzero(mask))
+    return float(np.count_nonzero(numerator & mask)) / n if n else math.nan
+
+
+def _distances(values, name: str) -> np.ndarray:
+    a = np.asarray(values, dtype=np.float64)
+    if a.ndim == 0 or a.ndim > 2:
+        raise ValueError(
+            f'{name} must be (N,) minimum distances or (N, H) per-waypoint '
+            f'distances in metres, got shape {a.shape}'
+        )
+    if np.isnan(a).any():
+        raise ValueError(f'{name} holds NaN')
+    return a
+
+
+def perception_metrics(pred_min, true_min, delta: float = 0.5) -> dict:
+    """TPR, TPR_star, FAR and MAE of predicted against true minimum distances (metres).
+
+    ``pred_min``, ``true_min``: (N,) minimum obstacle distance of each trajectory, or (N, H)
+    per-waypoint distances (the minimum over H is then taken for the risk classes and MAE is
+    taken over all N x H values, as the model predicts one distance per waypoint). A sample is
+    high-risk when its minimum is < ``delta`` (the paper's delta_s = 0.5 m).
+
+    - ``TPR``: truly high-risk samples predicted high-risk / truly high-risk samples;
+    - ``TPR_star``: the same over the true collisions (true minimum < 0), same threshold;
+    - ``FAR``: truly safe samples predicted high-risk / truly safe samples;
+    - ``MAE``: mean absolute error in metres over all samples.
+
+    Each is NaN when its denominator is empty. True distances may be +inf (no obstacle); such
+    samples are safe and, being unbounded, left out of MAE.
+    """
+    pred = _distances(pred_min, 'pred_min')
+    true = _distances(true_min, 'true_min')
+    if pred.shape != true.shape:
+        raise ValueError(f'pred_min {pred.shape} and true_min {true.shape} must match')
+    if not math.isfinite(delta):
+        raise ValueError(f'delta must be finite, got {delta!r}')
+    if pred.ndim == 2:
+        p_min, t_min = pred.min(axis=1), true.min(axis=1)
+    else:
+        p_min, t_min = pred, true
+    pred_high = p_min < delta
+    true_high = t_min < delta
+    err = np.abs(pred - true)
+    finite = np.isfinite(err)
+    return {
+        'TPR': _fraction(pred_high, true_high),
+        'TPR_star': _fraction(pred_high, t_min < 0.0),
+        'FAR': _fraction(pred_high, ~true_high),
+        'MAE': float(err[finite].mean()) if finite.any() else math.nan,
+    }
+
+
+def _bins(values, name: str, dtype) -> np.ndarray:
+    a = np.asarray(values, dtype=dtype)
+    if a.ndim == 1 and a.size == 0:
+        a = a.reshape(0, BINS_DEG.size)
+    if a.ndim != 2 or a.shape[1] != BINS_DEG.size:
+        raise ValueError(
+            f'{name} must be (N, {BINS_DEG.size}) over the correction bins, got shape {a.shape}'
+        )
+    return a
+
+
+def _decode(p: np.ndarray, tau: float) -> np.ndarray:
+    """(N,) index of the decoded bin (smallest |angle| with p > tau, ties to the negative,
+    as :func:`ea_nav_core.correction.decode_correction`), -1 where none."""
+    feasible = p > tau
+    cost = np.where(feasible, np.abs(BINS_DEG)[None, :], np.inf)
+    idx = np.argmin(cost, axis=1)
+    return np.where(feasible.any(axis=1), idx, -1)
+
+
+def correction_metrics(p, feasible, tau: float, high_risk=None) -> dict:
+    """CSR, MDA and IoU_bin of predicted bin probabilities against feasible-bin labels.
+
+    ``p``: (N, 19) probabilities over ``BINS_DEG``; ``feasible``: (N, 19) bool labels;
+    ``tau``: the feasibility threshold. The samples are the high-risk samples (all of them,
+    or those where the optional (N,) bool ``high_risk`` is True).
+
+    - ``CSR``: fraction whose decoded bin (smallest |angle| with p > tau) is feasible; a sample
+      with no bin above tau counts as a failure;
+    - ``MDA``: mean |angle| in degrees of the decoded corrections (samples with one);
+    - ``IoU_bin``: micro IoU of ``p > tau`` against ``feasible`` over all samples and bins.
+
+    NaN where a denominator is empty (no sample; no decoded bin for MDA; no bin predicted or
+    labelled feasible for IoU_bin).
+    """
+    p = _bins(p, 'p', np.float64)
+    feas = _bins(feasible, 'feasible', bool)
+    if p.shape != feas.shape:
+        raise ValueError(f'p {p.shape} and feasible {feas.shape} must match')
+    if np.isnan(p).any():
+        raise ValueError('p holds NaN')
+    if high_risk is not None:
+        mask = np.asarray(high_risk, dtype=bool).reshape(-1)
+        if mask.shape != (len(p),):
+            raise ValueError(f'high_risk must be ({len(p)},) bool, got {mask.shape}')
+        p, feas = p[mask], feas[mask]
+    n = len(p)
+    idx = _decode(p, tau)
+    decoded = idx >= 0
+    ok = decoded & feas[np.arange(n), np.maximum(idx, 0)]
+    predicted = p > tau
+    union = int(np.count_nonzero(predicted | feas))
+    return {
+        'CSR': float(ok.sum()) / n if n else math.nan,
+        'MDA': float(np.abs(BINS_DEG[idx[decoded]]).mean()) if decoded.any() else math.nan,
+        'IoU_bin': float(np.count_nonzero(predicted & feas)) / union if union else math.nan,
+    }
+
+
+def random_correction_baseline(feasible, rng=None, *, seed: int = 0) -> dict:
+    """Table 3's random correction: an angle uniform in [-45, 45] degrees per sample.
+
+    The angle is applied as the nearest bin (5 degree steps; the bin edges at +-2.5, +-7.5, ...
+    are hit with probability 0). ``CSR``: fraction of samples whose bin is feasible; ``MDA``:
+    mean |angle| in degrees of the continuous angles drawn (expected 22.5); ``IoU_bin``: NaN,
+    undefined for a policy that predicts no feasibility (the paper's "--"). ``rng``: a numpy
+    Generator (default: ``np.random.default_rng(seed)``).
+    """
+    feas = _bins(feasible, 'feasible', bool)
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(seed)
+    n = len(feas)
+    angle = gen.uniform(-45.0, 45.0, size=n)
+    idx = np.clip(np.rint((angle - BINS_DEG[0]) / 5.0).astype(np.int64), 0, BINS_DEG.size - 1)
+    ok = feas[np.arange(n), idx]
+    return {
+        'CSR': float(ok.mean()) if n else math.nan,
+        'MDA': float(np.abs(angle).mean()) if n else math.nan,
+        'IoU_bin': math.nan,
+    }
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One navigation episode's outcome (what :func:`navigation_metrics` reads).
+
+    ``success``: reached the goal within tolerance (an episode that collided and is ended by the
+    evaluator should have ``success=False``); ``collided``: the body touched an obstacle;
+    ``path_length_m``: distance the robot travelled, p; ``shortest_path_m``: the shortest
+    collision-free path from start to goal for this body, l (> 0).
+    """
+
+    success: bool
+    collided: bool
+    path_length_m: float
+    shortest_path_m: float
+
+
+def _field(ep, name: str, i: int):
+    if isinstance(ep, Mapping):
+        if name not in ep:
+            raise ValueError(f'episode {i} has no {name!r}')
+        return ep[name]
+    if not hasattr(ep, name):
+        raise ValueError(f'episode {i} has no {name!r}')
+    return getattr(ep, name)
+
+
+def navigation_metrics(episodes: Iterable) -> dict:
+    """SR, CR and SPL over episodes (:class:`Episode` objects or mappings with its fields).
+
+    ``SR`` = mean success, ``CR`` = mean collided, ``SPL`` = mean of S * l / max(p, l)
+    (Anderson et al. 2018). NaN for all three when there is no episode.
+    """
+    rows = list(episodes)
+    if not rows:
+        return {'SR': math.nan, 'CR': math.nan, 'SPL': math.nan}
+    s = np.empty(len(rows))
+    c = np.empty(len(rows))
+    spl = np.empty(len(rows))
+    for i, ep in enumerate(rows):  # loop over episodes
+        success = bool(_field(ep, 'success', i))
+        collided = bool(_field(ep, 'collided', i))
+        p = float(_field(ep, 'path_length_m', i))
+        ell = float(_field(ep, 'shortest_path_m', i))
+        if not (math.isfinite(ell) and ell > 0.0):
+            raise ValueError(f'episode {i}: shortest_path_m must be > 0, got {ell!r}')
+        if not (math.isfinite(p) and p >= 0.0):
+            raise ValueError(f'episode {i}: path_length_m must be >= 0, got {p!r}')
+        s[i], c[i] = success, collided
+        spl[i] = success * ell / max(p, ell)
+    return {'SR': float(s.mean()), 'CR': float(c.mean()), 'SPL': float(spl.mean())}

@@ -1,0 +1,120 @@
+"""The paper's metrics on small hand-made arrays with known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ea_nav_core.correction import BINS_DEG
+from ea_nav_core.metrics import (
+    Episode,
+    correction_metrics,
+    navigation_metrics,
+    perception_metrics,
+    random_correction_baseline,
+)
+
+
+def test_perception_metrics_hand_worked():
+    true = np.array([-0.2, 0.1, 0.4, 0.8, 1.5, -0.1])
+    pred = np.array([0.3, 0.7, 0.2, 0.45, 2.0, 0.6])
+    m = perception_metrics(pred, true, delta=0.5)
+    # Truly high-risk (< 0.5): indices 0, 1, 2, 5; predicted high-risk among them: 0, 2 -> 2/4.
+    assert m['TPR'] == pytest.approx(0.5)
+    # True collisions (< 0): 0, 5; predicted high-risk: 0 -> 1/2.
+    assert m['TPR_star'] == pytest.approx(0.5)
+    # Truly safe: 3, 4; predicted high-risk: 3 (0.45) -> 1/2.
+    assert m['FAR'] == pytest.approx(0.5)
+    assert m['MAE'] == pytest.approx(np.mean([0.5, 0.6, 0.2, 0.35, 0.5, 0.7]))
+    assert set(m) == {'TPR', 'TPR_star', 'FAR', 'MAE'}
+
+
+def test_perception_per_waypoint_input_takes_the_minimum():
+    true = np.array([[1.0, 0.3, 2.0], [1.0, 1.0, 1.0]])
+    pred = np.array([[1.0, 0.6, 2.0], [1.0, 0.4, 1.0]])
+    m = perception_metrics(pred, true)
+    assert m['TPR'] == 0.0  # sample 0 is high-risk (0.3) but predicted 0.6
+    assert m['FAR'] == 1.0  # sample 1 is safe but predicted 0.4
+    assert math.isnan(m['TPR_star'])  # no collision
+    assert m['MAE'] == pytest.approx(0.9 / 6)
+
+
+def test_perception_edge_cases():
+    empty = perception_metrics([], [])
+    assert all(math.isnan(v) for v in empty.values())
+    safe = perception_metrics([1.0, 2.0], [1.0, np.inf])
+    assert math.isnan(safe['TPR']) and safe['FAR'] == 0.0 and safe['MAE'] == 0.0
+    with pytest.raises(ValueError, match='pred_min'):
+        perception_metrics([np.nan], [1.0])
+    with pytest.raises(ValueError, match='match'):
+        perception_metrics([1.0, 2.0], [1.0])
+
+
+def _onehot(*angles):
+    row = np.zeros(BINS_DEG.size, dtype=bool)
+    for a in angles:
+        row[BINS_DEG == a] = True
+    return row
+
+
+def test_correction_metrics_hand_worked():
+    p = np.full((3, 19), 0.1)
+    p[0, BINS_DEG == 10] = 0.9  # decodes to 10, feasible
+    p[0, BINS_DEG == -20] = 0.8
+    p[1, BINS_DEG == -5] = 0.7  # decodes to -5, not feasible
+    p[1, BINS_DEG == 5] = 0.7  # tie +-5: the negative bin first
+    # sample 2: nothing above tau: a failure, no decoded angle
+    feasible = np.stack([_onehot(10, 15), _onehot(5), _onehot(-45)])
+    m = correction_metrics(p, feasible, tau=0.5)
+    assert m['CSR'] == pytest.approx(1 / 3)
+    assert m['MDA'] == pytest.approx((10 + 5) / 2)
+    # predicted: {10, -20}, {-5, 5}, {}; labels: {10, 15}, {5}, {-45}
+    # intersection 2 (10, 5); union 4 + 4 - 2 = 6.
+    assert m['IoU_bin'] == pytest.approx(2 / 6)
+    only_first = correction_metrics(p, feasible, 0.5, high_risk=[True, False, False])
+    assert only_first == {'CSR': 1.0, 'MDA': 10.0, 'IoU_bin': pytest.approx(1 / 3)}
+
+
+def test_correction_metrics_edge_cases():
+    empty = correction_metrics(np.zeros((0, 19)), np.zeros((0, 19), bool), 0.5)
+    assert all(math.isnan(v) for v in empty.values())
+    none = correction_metrics(np.zeros((2, 19)), np.zeros((2, 19), bool), 0.5)
+    assert none['CSR'] == 0.0 and math.isnan(none['MDA']) and math.isnan(none['IoU_bin'])
+    with pytest.raises(ValueError, match='19'):
+        correction_metrics(np.zeros((2, 18)), np.zeros((2, 18), bool), 0.5)
+
+
+def test_random_baseline_all_feasible_none_feasible_and_expected_angle():
+    n = 4000
+    all_ok = random_correction_baseline(np.ones((n, 19), bool), seed=0)
+    assert all_ok['CSR'] == 1.0 and math.isnan(all_ok['IoU_bin'])
+    assert all_ok['MDA'] == pytest.approx(22.5, abs=0.6)  # E|U(-45, 45)| = 22.5
+    assert random_correction_baseline(np.zeros((n, 19), bool), seed=0)['CSR'] == 0.0
+    # Only the 0 bin feasible: the nearest bin is 0 for angles in (-2.5, 2.5): 5/90.
+    zero_only = np.tile(_onehot(0), (n, 1))
+    assert random_correction_baseline(zero_only, seed=1)['CSR'] == pytest.approx(5 / 90, abs=0.012)
+    # The two ends +-45 take only half a bin each: (2.5 + 2.5) / 90.
+    ends = np.tile(_onehot(-45, 45), (n, 1))
+    assert random_correction_baseline(ends, seed=2)['CSR'] == pytest.approx(5 / 90, abs=0.012)
+    a = random_correction_baseline(zero_only, rng=np.random.default_rng(5))
+    b = random_correction_baseline(zero_only, rng=np.random.default_rng(5))
+    assert a == b
+    assert math.isnan(random_correction_baseline(np.zeros((0, 19), bool))['CSR'])
+
+
+def test_navigation_metrics_hand_worked_and_empty():
+    episodes = [
+        Episode(success=True, collided=False, path_length_m=10.0, shortest_path_m=8.0),
+        {'success': True, 'collided': True, 'path_length_m': 4.0, 'shortest_path_m': 5.0},
+        Episode(success=False, collided=True, path_length_m=3.0, shortest_path_m=6.0),
+        Episode(success=False, collided=False, path_length_m=0.0, shortest_path_m=2.0),
+    ]
+    m = navigation_metrics(episodes)
+    assert m['SR'] == 0.5 and m['CR'] == 0.5
+    # SPL: 8/10, 5/max(4, 5) = 1, 0, 0 -> 1.8 / 4.
+    assert m['SPL'] == pytest.approx(0.45)
+    assert all(math.isnan(v) for v in navigation_metrics([]).values())
+    with pytest.raises(ValueError, match='shortest_path_m'):
+        navigation_metrics([Episode(True, False, 1.0, 0.0)])
+    with pytest.raises(ValueError, match='success'):
+        navigation_metrics([{'collided': False}])
