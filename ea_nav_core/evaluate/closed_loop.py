@@ -1,0 +1,167 @@
+"""Closed-loop episodes: a controller drives a body through a world in-process (no ROS).
+
+Loop per 0.1 s tick: render RGB-D at the true pose, express the goal in the base frame from
+odometry (the paper's g, as the node does), ask the controller for (v, w), step the simulator.
+An episode ends on arrival (success), on the first collision (failure, counted by CR: the
+simulator rejects the colliding move, so carrying on would only measure how it pushes against
+the obstacle), or at the step limit (timeout).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ea_nav_core.embodiment import RobotProfile
+from ea_nav_core.pointcloud import CameraMount
+from ea_nav_core.sim.camera import CameraConfig
+from ea_nav_core.sim.simulator import Simulator
+from ea_nav_core.sim.worlds import World, route_taken
+
+__all__ = ['Observation', 'EpisodeOutcome', 'run_episode', 'camera_mount', 'step_limit']
+
+
+@dataclass
+class Observation:
+    rgb: np.ndarray  # (S, S, 3) uint8
+    depth_m: np.ndarray  # (S, S) float32, NaN invalid
+    goal_base: np.ndarray  # (2,) goal in the base frame from odometry, metres
+    stamp_s: float
+    odom_pose: tuple[float, float, float]
+    sim: Simulator  # privileged access, only the expert may read it
+
+
+@dataclass
+class EpisodeOutcome:
+    method: str
+    world_kind: str
+    world_seed: int
+    body: str
+    success: bool
+    collided: bool
+    timeout: bool
+    steps: int
+    path_length_m: float
+    straight_m: float  # start-goal distance, the lower bound used by SPL's shortest path
+    shortest_m: float  # the expert planner's path length when known, else straight_m
+    route: str | None
+    trajectory: np.ndarray  # (N, 2) true base positions, world frame
+    risky_xy: list = field(default_factory=list)  # world-frame waypoints flagged risky
+    corrections: int = 0  # ticks where the correction changed the plan
+    stops: int = 0  # ticks where the plan was risky and no bin was feasible (no forward motion)
+
+    def as_row(self) -> dict:
+        return {
+            'method': self.method,
+            'world': self.world_kind,
+            'seed': self.world_seed,
+            'body': self.body,
+            'success': self.success,
+            'collided': self.collided,
+            'timeout': self.timeout,
+            'steps': self.steps,
+            'path_length_m': round(self.path_length_m, 3),
+            'shortest_m': round(self.shortest_m, 3),
+            'route': self.route,
+            'corrections': self.corrections,
+            'stops': self.stops,
+        }
+
+
+def camera_mount(profile: RobotProfile) -> CameraMount:
+    """The simulator's camera: over the front edge of the body (``Simulator`` default)."""
+    return CameraMount(
+        height_m=profile.camera_height,
+        pitch_rad=math.radians(profile.camera_pitch_deg),
+        x_m=profile.embodiment.length / 2.0,
+    )
+
+
+def step_limit(world: World, profile: RobotProfile, dt_s: float = 0.1) -> int:
+    """2x the straight-line time at top speed plus 10 s of manoeuvring.
+
+    The expert needs 1.1-1.6x the straight-line time in these worlds (detours, acceleration
+    limits); a policy that has not arrived by twice that is counted as a timeout.
+    """
+    d = math.hypot(world.goal[0] - world.start[0], world.goal[1] - world.start[1])
+    return int((2.0 * d / profile.max_linear_speed + 10.0) / dt_s)
+
+
+def _to_base(goal_xy, pose) -> np.ndarray:
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    dx, dy = goal_xy[0] - pose[0], goal_xy[1] - pose[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy], np.float32)
+
+
+def run_episode(
+    world: World,
+    profile: RobotProfile,
+    controller,
+    method: str,
+    body_name: str,
+    image_size: int = 64,
+    max_steps: int | None = None,
+    seed: int = 0,
+    shortest_m: float | None = None,
+) -> EpisodeOutcome:
+    sim = Simulator(world, profile, CameraConfig(width=image_size, height=image_size), seed=seed)
+    controller.reset()
+    limit = max_steps or step_limit(world, profile, sim.dt_s)
+    traj = [sim.pose[:2]]
+    risky: list = []
+    corrections = 0
+    stops = 0
+    collided = arrived = False
+    steps = 0
+    odom = sim.odometry.as_tuple()
+    for steps in range(1, limit + 1):  # noqa: B007 - steps is read after the loop
+        rgb, depth = sim.render()
+        pose = odom[:3]
+        obs = Observation(rgb, depth, _to_base(world.goal, pose), sim.time_s, pose, sim)
+        v, w = controller.act(obs)
+        plan = getattr(controller, 'last_plan', None)
+        if plan is not None and plan.risky:
+            c, s = math.cos(sim.yaw), math.sin(sim.yaw)
+            wp = np.asarray(getattr(plan, 'raw_waypoints', plan.waypoints), np.float64)
+            risky.append(
+                np.stack(
+                    [sim.x + c * wp[:, 0] - s * wp[:, 1], sim.y + s * wp[:, 0] + c * wp[:, 1]],
+                    axis=1,
+                )
+            )
+            if getattr(plan, 'correction_deg', None):
+                corrections += 1
+            if getattr(plan, 'stopped', False):
+                stops += 1
+        result = sim.step(v, w)
+        odom = result.odom
+        traj.append(sim.pose[:2])
+        if result.collided:
+            collided = True
+            break
+        if result.arrived:
+            arrived = True
+            break
+    traj = np.asarray(traj, np.float64)
+    length = float(np.sum(np.hypot(*np.diff(traj, axis=0).T))) if len(traj) > 1 else 0.0
+    straight = math.hypot(world.goal[0] - world.start[0], world.goal[1] - world.start[1])
+    return EpisodeOutcome(
+        method=method,
+        world_kind=world.kind,
+        world_seed=world.seed,
+        body=body_name,
+        success=arrived and not collided,
+        collided=collided,
+        timeout=not arrived and not collided,
+        steps=steps,
+        path_length_m=length,
+        straight_m=straight,
+        shortest_m=shortest_m if shortest_m else straight,
+        route=route_taken(world, traj) if world.routes else None,
+        trajectory=traj,
+        risky_xy=risky,
+        corrections=corrections,
+        stops=stops,
+    )

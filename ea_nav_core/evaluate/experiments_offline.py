@@ -1,0 +1,217 @@
+"""Tables 2 and 3 from the offline test set (see ``offline.py``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ea_nav_core.evaluate.report import fmt, fmt_pct, markdown_table, pyplot, write_markdown
+
+__all__ = ['perception_table', 'correction_table']
+
+
+def _per_size(test, fn):
+    sizes = list(dict.fromkeys(test.size))
+    names = np.array(test.size)
+    return {s: fn(names == s) for s in sizes}
+
+
+def perception_table(
+    cfg,
+    test,
+    pred_aug: np.ndarray,
+    pred_noaug: np.ndarray | None,
+    n_frames: int,
+    n_episodes: int,
+    max_distance_m: float = 3.0,
+) -> tuple[Path, dict]:
+    """Table 2. Labels are clipped at the model's ``max_distance_m`` (as its training
+    targets are), so MAE does not count distances the model is never asked to tell apart."""
+    from ea_nav_core.metrics import perception_metrics
+
+    delta = cfg.risk_threshold
+    true_min = np.minimum(test.dist.min(axis=1), max_distance_m)
+    res_aug = _per_size(
+        test, lambda m: perception_metrics(pred_aug[m].min(1), true_min[m], delta=delta)
+    )
+    res_no = (
+        _per_size(
+            test, lambda m: perception_metrics(pred_noaug[m].min(1), true_min[m], delta=delta)
+        )
+        if pred_noaug is not None
+        else None
+    )
+    counts = _per_size(
+        test,
+        lambda m: (int(m.sum()), int((true_min[m] < delta).sum()), int((true_min[m] < 0).sum())),
+    )
+    rows = []
+    for s, r in res_aug.items():
+        row = [
+            s,
+            *counts[s],
+            fmt_pct(r['TPR']),
+            fmt_pct(r['TPR_star']),
+            fmt_pct(r['FAR'], 2),
+            fmt(r['MAE']),
+        ]
+        if res_no is not None:
+            q = res_no[s]
+            row += [fmt_pct(q['TPR']), fmt_pct(q['TPR_star']), fmt_pct(q['FAR'], 2), fmt(q['MAE'])]
+        rows.append(row)
+    header = [
+        'Size',
+        'Samples',
+        'High-risk',
+        'Collision',
+        'TPR (Aug)',
+        'TPR* (Aug)',
+        'FAR (Aug)',
+        'MAE m (Aug)',
+    ]
+    if res_no is not None:
+        header += ['TPR (no Aug)', 'TPR* (no Aug)', 'FAR (no Aug)', 'MAE m (no Aug)']
+    checks = []
+    for s, r in res_aug.items():
+        ok = r['TPR'] >= 0.85 and r['FAR'] <= 0.02
+        line = (
+            f'- {s}: TPR {fmt_pct(r["TPR"])} %, FAR {fmt_pct(r["FAR"], 2)} % -> '
+            f'{"met" if ok else "not met"}'
+        )
+        if res_no is not None:
+            a, b = r['TPR'], res_no[s]['TPR']
+            if not (a == a and b == b):  # NaN: no high-risk sample of this size
+                line += '; TPR ratio undefined (no high-risk sample)'
+            elif b > 0:
+                line += (
+                    f'; TPR Aug / no Aug = {a / b:.2f}x (goal >= 2x: '
+                    f'{"met" if a / b >= 2 else "not met"})'
+                )
+            else:
+                line += f'; no-Aug TPR is 0 (goal >= 2x: {"met" if a > 0 else "not met"})'
+        checks.append(line)
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    sizes = list(res_aug)
+    x = np.arange(len(sizes))
+    axes[0].bar(x - 0.2, [100 * res_aug[s]['TPR'] for s in sizes], 0.4, label='w/ Aug')
+    if res_no is not None:
+        axes[0].bar(x + 0.2, [100 * res_no[s]['TPR'] for s in sizes], 0.4, label='w/o Aug')
+    axes[0].set_xticks(x, sizes)
+    axes[0].set_ylabel('TPR (%)')
+    axes[0].axhline(85, color='k', lw=0.8, ls='--')
+    axes[0].legend()
+    names = np.array(test.size)
+    m = names == sizes[len(sizes) // 2]
+    axes[1].scatter(true_min[m], pred_aug[m].min(1), s=4, alpha=0.5, label='w/ Aug')
+    if pred_noaug is not None:
+        axes[1].scatter(true_min[m], pred_noaug[m].min(1), s=4, alpha=0.5, label='w/o Aug')
+    axes[1].plot([-0.5, 3], [-0.5, 3], 'k', lw=0.8)
+    axes[1].axvline(delta, color='r', lw=0.8, ls=':')
+    axes[1].axhline(delta, color='r', lw=0.8, ls=':')
+    axes[1].set_xlabel(f'true min distance (m), size {sizes[len(sizes) // 2]}')
+    axes[1].set_ylabel('predicted min distance (m)')
+    axes[1].legend()
+    fig.tight_layout()
+    out = Path(cfg.out)
+    fig.savefig(out / 'table2_perception.png', dpi=110)
+    plt.close(fig)
+    md = write_markdown(
+        out / 'table2_perception.md',
+        'Table 2: Spatial Perception (sim)',
+        [
+            f'Held-out test set: {n_episodes} episodes (generator seed {cfg.test_seed}, robot '
+            f'platforms, easy/hard/indoor), {n_frames} source frames (every '
+            f'{cfg.test_frame_stride}th), each labelled by the Risk Trajectory Augmentation for '
+            f'every size (square footprints on `{cfg.size_base}` height). High-risk: label min '
+            f'distance < {delta} m; TPR, TPR*, FAR in %, MAE in m (labels clipped at '
+            f'{max_distance_m:g} m as in training).',
+            markdown_table(header, rows),
+            '![perception](table2_perception.png)',
+            '**Goal check** (TPR >= 85 % and FAR <= 2 % at every size, Aug >= 2x no-Aug TPR):\n'
+            + '\n'.join(checks),
+        ],
+    )
+    return md, {'aug': res_aug, 'noaug': res_no, 'counts': counts}
+
+
+def correction_table(cfg, test, p_corr: np.ndarray) -> tuple[Path, dict]:
+    from ea_nav_core.metrics import correction_metrics, random_correction_baseline
+
+    delta = cfg.risk_threshold
+    tau = cfg.correction_threshold
+    true_min = test.dist.min(axis=1)
+    risky = true_min < delta
+    names = np.array(test.size)
+    res = {}
+    rows = []
+    rng = np.random.default_rng(cfg.seed)
+    for s in dict.fromkeys(test.size):
+        m = (names == s) & risky
+        ours = correction_metrics(p_corr[m], test.feasible[m], tau)
+        rand = random_correction_baseline(test.feasible[m], rng)
+        any_feasible = float(test.feasible[m].any(1).mean()) if m.any() else float('nan')
+        res[s] = {'ours': ours, 'random': rand, 'n': int(m.sum()), 'any_feasible': any_feasible}
+        rows.append(
+            [
+                s,
+                int(m.sum()),
+                fmt_pct(any_feasible),
+                fmt_pct(ours['CSR']),
+                fmt(ours['MDA'], 1),
+                fmt_pct(ours['IoU_bin']),
+                fmt_pct(rand['CSR']),
+                fmt(rand['MDA'], 1),
+            ]
+        )
+    checks = []
+    for s, r in res.items():
+        o, q = r['ours'], r['random']
+        ok = o['CSR'] >= 0.7 and o['MDA'] <= 15 and o['CSR'] > q['CSR']
+        checks.append(
+            f'- {s}: CSR {fmt_pct(o["CSR"])} % (random {fmt_pct(q["CSR"])} %), MDA '
+            f'{fmt(o["MDA"], 1)} deg -> {"met" if ok else "not met"}'
+        )
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    sizes = list(res)
+    x = np.arange(len(sizes))
+    ax.bar(x - 0.2, [100 * res[s]['ours']['CSR'] for s in sizes], 0.4, label='Ours')
+    ax.bar(x + 0.2, [100 * res[s]['random']['CSR'] for s in sizes], 0.4, label='Random')
+    ax.axhline(70, color='k', lw=0.8, ls='--')
+    ax.set_xticks(x, sizes)
+    ax.set_ylabel('CSR (%)')
+    ax.legend()
+    fig.tight_layout()
+    out = Path(cfg.out)
+    fig.savefig(out / 'table3_correction.png', dpi=110)
+    plt.close(fig)
+    md = write_markdown(
+        out / 'table3_correction.md',
+        'Table 3: Risk-Aware Correction (sim)',
+        [
+            f'The high-risk samples of the Table 2 test set (label min < {delta} m). Ours: bins '
+            f'with p > tau = {tau}, the smallest |angle| (DESIGN rule); no decodable bin counts '
+            'as a failure. Random: a uniform angle in [-45, 45] deg snapped to the nearest bin. '
+            '"Any feasible" is the share of samples where at least one bin is feasible (the '
+            'ceiling of CSR).',
+            markdown_table(
+                [
+                    'Size',
+                    'High-risk samples',
+                    'Any feasible (%)',
+                    'CSR (%)',
+                    'MDA (deg)',
+                    'IoU_bin (%)',
+                    'Random CSR (%)',
+                    'Random MDA (deg)',
+                ],
+                rows,
+            ),
+            '![correction](table3_correction.png)',
+            '**Goal check** (CSR >= 70 %, MDA <= 15 deg, above random at every size):\n'
+            + '\n'.join(checks),
+        ],
+    )
+    return md, res

@@ -1,0 +1,44 @@
+"""Markdown tables and matplotlib figures for ``reports/`` (headless, Agg backend)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ['markdown_table', 'fmt_pct', 'fmt', 'write_markdown', 'pyplot']
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fmt_pct(x: float | None, digits: int = 1) -> str:
+    """A fraction in [0, 1] as a percentage; '--' when undefined."""
+    if x is None or x != x:
+        return '--'
+    return f'{100.0 * x:.{digits}f}'
+
+
+def fmt(x: float | None, digits: int = 3) -> str:
+    if x is None or x != x:
+        return '--'
+    return f'{x:.{digits}f}'
+
+
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    head = '| ' + ' | '.join(str(h) for h in headers) + ' |'
+    rule = '|' + '|'.join('---' for _ in headers) + '|'
+    body = ['| ' + ' | '.join(str(c) for c in row) + ' |' for row in rows]
+    return '\n'.join([head, rule, *body]) + '\n'
+
+
+def write_markdown(path: str | Path, title: str, sections: Sequence[str]) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f'# {title}\n\n' + '\n'.join(s.rstrip() + '\n' for s in sections))
+    return path

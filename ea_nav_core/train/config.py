@@ -1,0 +1,78 @@
+"""Training configuration for both stages (``ea-nav train`` flags map one to one).
+
+Defaults are the ones used for the shipped tiny checkpoint on two CPU cores; the paper's values
+are given in the comments where they differ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+__all__ = ['TrainConfig', 'STAGES']
+
+STAGES = ('pretrain', 'finetune')
+
+
+@dataclass
+class TrainConfig:
+    stage: str = 'pretrain'  # 'pretrain': action branch only; 'finetune': all three losses
+    out_dir: str = 'runs/pretrain'
+    data: list[str] = field(default_factory=list)  # simulator episode directories
+    bags: list[str] = field(default_factory=list)  # rosbag2 directories or .mcap files
+    bag_embodiment: list[str] = field(default_factory=list)  # per bag: preset name or L,W,H,P
+    bag_category: str = ''  # category name recorded for bag episodes
+    categories: list[str] = field(default_factory=list)  # keep only these (empty: all)
+    preset: str = 'tiny'
+    use_embodiment_token: bool = True  # False: the paper's Fig. 7(b) ablation
+    init_from: str = ''  # stage 2 starts from the stage 1 checkpoint (.safetensors)
+    freeze_encoders: bool = True  # stage 2 only: RGB and depth encoders frozen (the paper)
+    steps: int = 2000
+    batch_size: int = 32  # global over all DDP ranks (paper: 64 pretraining, 32 fine-tuning)
+    optimizer: str = 'adam'  # the paper: Adam with weight decay
+    lr_max: float = 1e-3  # paper 1e-4 over 500k steps; a few thousand tiny steps need more
+    lr_min: float = 1e-4  # paper 1e-5; cosine from lr_max to lr_min
+    warmup_steps: int = 50
+    weight_decay: float = 1e-4  # paper
+    grad_clip: float = 1.0  # max global gradient norm; 0 disables
+    action_weight: float = 1.0  # weighted sum of the three stage-2 losses (model config)
+    dist_weight: float = 1.0
+    corr_weight: float = 0.5
+    hindsight_prob: float = 0.5  # fraction of samples whose goal is relabelled (bags: always)
+    augment: bool = True  # stage 2: Risk Trajectory Augmentation (False: "w/o Aug")
+    risk_fraction: float = 0.8  # stage 2: a frame with risk samples uses one this often
+    risk_frame_share: float = 0.5  # stage 2: batch share drawn from frames with risk samples
+    label_stride: int = 2  # stage 2: label every n-th frame of each episode
+    max_risk_per_frame: int = 4  # cap of augmented risk samples kept per source frame
+    seed: int = 0
+    device: str = 'cpu'
+    threads: int = 2  # torch intra-op threads per process
+    log_every: int = 10
+    ckpt_every: int = 250  # resumable state saved every n steps and at the end
+    stop_after: int = 0  # stop (saving the resumable state) after this many steps; 0: never
+    resume: bool = False
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.stage not in STAGES:
+            raise ValueError(f'train.stage must be one of {STAGES}, got {self.stage!r}')
+        for name in ('steps', 'batch_size', 'log_every', 'ckpt_every', 'threads'):
+            if getattr(self, name) < 1:
+                raise ValueError(f'train.{name} must be >= 1, got {getattr(self, name)}')
+        if not 0.0 <= self.hindsight_prob <= 1.0:
+            raise ValueError(f'train.hindsight_prob must be in [0, 1], got {self.hindsight_prob}')
+        if not 0.0 <= self.risk_fraction <= 1.0:
+            raise ValueError(f'train.risk_fraction must be in [0, 1], got {self.risk_fraction}')
+        if not self.data and not self.bags:
+            raise ValueError('train needs data: give --data DIR (simulator episodes) or --bags')
+        if self.lr_min > self.lr_max:
+            raise ValueError(
+                f'train.lr_min ({self.lr_min}) must not exceed lr_max ({self.lr_max})'
+            )
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def resume_key(self) -> dict:
+        """The fields a resumed run must share with the run it continues."""
+        skip = {'stop_after', 'resume', 'progress', 'device', 'threads', 'out_dir'}
+        return {k: v for k, v in self.to_dict().items() if k not in skip}
