@@ -1,10 +1,14 @@
 """ea_nav: builds with colcon (ament_python) on a ROS machine and installs with pip elsewhere."""
 
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'ea_nav'
+
+# Each recording under bags/ is a rosbag2 directory (metadata.yaml + .mcap): install it whole.
+BAG_DIRS = sorted(d for d in glob('bags/*') if os.path.isdir(d))
 
 setup(
     name=PACKAGE,
@@ -17,6 +21,7 @@ setup(
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.py')),
         (f'share/{PACKAGE}/bags', glob('bags/*.md')),
+        *[(f'share/{PACKAGE}/{d}', glob(f'{d}/*')) for d in BAG_DIRS],
     ],
     install_requires=['setuptools'],
     zip_safe=False,

@@ -1,18 +1,27 @@
 #!/usr/bin/env bash
 # Creates .venv (Python 3.11) with every pinned dependency and ea_nav itself (editable).
-# Safe to run again: an up-to-date venv is reused (the stamp is the requirements' hash).
+# Safe to run again: what is up to date is reused (stamps hold the inputs' hashes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
-stamp=.venv/.ea_nav_requirements.sha256
-want=$(cat requirements.txt setup.py | sha256sum | cut -d' ' -f1)
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
-  exit 0
+req_stamp=.venv/.ea_nav_requirements.sha256
+pkg_stamp=.venv/.ea_nav_package.sha256
+want_req=$(sha256sum requirements.txt | cut -d' ' -f1)
+want_pkg=$(cat setup.py setup.cfg | sha256sum | cut -d' ' -f1)
+if [ ! -f "$req_stamp" ] || [ "$(cat "$req_stamp")" != "$want_req" ]; then
+  echo "[setup] creating .venv and installing requirements.txt (about 2 minutes)"
+  "$PY" -m venv .venv
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -r requirements.txt
+  echo "$want_req" > "$req_stamp"
+  rm -f "$pkg_stamp"
 fi
-echo "[setup] creating .venv and installing requirements.txt (about 2 minutes)"
-"$PY" -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -r requirements.txt
-.venv/bin/python -m pip install -q --no-deps -e .
-echo "$want" > "$stamp"
-echo "[setup] done"
+if [ ! -f "$pkg_stamp" ] || [ "$(cat "$pkg_stamp")" != "$want_pkg" ]; then
+  echo "[setup] installing ea_nav (editable)"
+  log=.venv/ea_nav_install.log
+  if ! .venv/bin/python -m pip install -q --no-deps -e . >"$log" 2>&1; then
+    cat "$log" >&2
+    exit 1
+  fi
+  echo "$want_pkg" > "$pkg_stamp"
+fi

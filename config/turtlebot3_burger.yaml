@@ -1,0 +1,49 @@
+# ea_nav node parameters for the TurtleBot 3 Burger.
+# Its OpenCR firmware keeps the last Twist until its heartbeat lapses: the watchdog matters.
+# Load with
+#   ros2 run ea_nav ea_nav_node --ros-args --params-file config/turtlebot3_burger.yaml
+#   ros2 launch ea_nav ea_nav.launch.py params_file:=config/turtlebot3_burger.yaml
+# Units: metres, seconds, m/s, rad/s. Values here override the robot profile's defaults.
+ea_nav:
+  ros__parameters:
+    # Robot profile (turtlebot3_burger | turtlebot4 | go2): default body and speed limits.
+    robot: turtlebot3_burger
+    # Body length along the heading [m] (the paper's L).
+    embodiment.length: 0.138
+    # Body width across the heading [m] (W).
+    embodiment.width: 0.178
+    # Body height above the ground [m] (H).
+    embodiment.height: 0.192
+    # P_max: tallest obstacle the body drives over [m]; must stay below embodiment.height.
+    embodiment.max_traversable_height: 0.01
+    # Largest forward/backward speed published on cmd_vel [m/s].
+    max_linear_speed: 0.22
+    # Largest turn rate published on cmd_vel [rad/s].
+    max_angular_speed: 2.84
+    # Policy ticks per second [Hz]; every tick publishes exactly one command.
+    control_rate_hz: 10.0
+    # Predicted clearance [m] below which a plan is risky and gets corrected (delta_s).
+    risk_threshold: 0.5
+    # tau: a correction bin is feasible when its probability exceeds this. Left out, it is
+    # the checkpoint's calibrated tau (metadata correction_threshold), else 0.5:
+    # correction_threshold: 0.5
+    # Apply risk-aware correction to risky plans.
+    use_correction: true
+    # Torch device: cpu, or cuda where available.
+    device: cpu
+    # An input (RGB, depth, odometry) older than this [s] stops the robot.
+    sensor_timeout: 0.5
+    # Distance to the goal [m] at which the robot stops and reports the goal reached.
+    goal_tolerance: 0.2
+    # Publish geometry_msgs/TwistStamped (Nav2 Jazzy style) instead of Twist on cmd_vel.
+    cmd_vel_stamped: false
+    # Take RGB from camera/color/image_raw/compressed (jpeg/png) instead of the raw image.
+    rgb_compressed: false
+    # Largest RGB/depth stamp difference [s] that still pairs two frames.
+    sync_slop: 0.05
+    # A tick unfinished after watchdog_factor / control_rate_hz [s]: the watchdog stops the robot.
+    watchdog_factor: 3.0
+    # The checkpoint parameter defaults to the shipped tiny model; set it to use another:
+    # checkpoint: /path/to/ea_nav.safetensors
+    # A goal [x, y] in metres relative to the start pose (x forward, y left), instead of goal_pose:
+    # goal: [2.0, 0.0]

@@ -1,0 +1,385 @@
+"""The ea_nav node's parameters: declarations, descriptors, run-time validation, robot profiles.
+
+Every parameter has a type, a default and a description; ranges live in the
+``ParameterDescriptor`` so that rclpy itself rejects negative or non-finite values and wrong
+types. Rules spanning several parameters (P_max below the body height, a goal of two finite
+numbers) are checked by :func:`validate_update`, which the node's on-set callback calls.
+
+``robot`` selects a profile from ``ea_nav_core.embodiment.ROBOT_PROFILES``: its body and speed
+limits are the defaults of ``embodiment.*``, ``max_linear_speed`` and ``max_angular_speed``;
+values given explicitly (``-p``, a params file) override them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ea_nav_core.checkpoints import default_checkpoint_path
+from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
+
+__all__ = [
+    'EMBODIMENT_FIELDS',
+    'NodeSettings',
+    'ParameterError',
+    'declare_correction_threshold',
+    'declare_parameters',
+    'validate_update',
+]
+
+DEFAULT_ROBOT = 'turtlebot3_burger'
+DEFAULT_CORRECTION_THRESHOLD = 0.5  # tau when the checkpoint holds no calibrated value
+
+# parameter name -> Embodiment field
+EMBODIMENT_FIELDS = {
+    'embodiment.length': 'length',
+    'embodiment.width': 'width',
+    'embodiment.height': 'height',
+    'embodiment.max_traversable_height': 'max_traversable_height',
+}
+
+
+class ParameterError(ValueError):
+    """A parameter given at start-up is invalid; the message names it."""
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """A consistent snapshot of the node's parameters (units in the names' comments)."""
+
+    robot: str
+    embodiment: Embodiment  # m
+    max_linear_speed: float  # m/s
+    max_angular_speed: float  # rad/s
+    control_rate_hz: float  # Hz
+    risk_threshold: float  # m, predicted clearance below which a plan is risky (paper delta)
+    correction_threshold: float  # tau, probability above which a correction bin is feasible
+    use_correction: bool
+    checkpoint: str
+    device: str
+    sensor_timeout: float  # s
+    goal_tolerance: float  # m
+    goal: tuple[float, float] | None  # m, relative to the start pose (first odometry)
+    cmd_vel_stamped: bool
+    rgb_compressed: bool
+    sync_slop: float  # s
+    watchdog_factor: float  # deadline = watchdog_factor / control_rate_hz
+
+    @property
+    def control_period_s(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def tick_deadline_s(self) -> float:
+        return self.watchdog_factor / self.control_rate_hz
+
+
+def _range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+def _double(description: str, low: float, high: float, read_only: bool = False):
+    return ParameterDescriptor(
+        description=description,
+        type=ParameterType.PARAMETER_DOUBLE,
+        floating_point_range=_range(low, high),
+        read_only=read_only,
+    )
+
+
+def _plain(description: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, type=kind, read_only=read_only)
+
+
+_STRING = ParameterType.PARAMETER_STRING
+_BOOL = ParameterType.PARAMETER_BOOL
+
+
+def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
+    """name -> (default, descriptor) for everything but the profile-dependent parameters."""
+    return {
+        'control_rate_hz': (
+            10.0,
+            _double(
+                'Policy ticks per second [Hz]; each tick publishes one cmd_vel.',
+                0.5,
+                100.0,
+                read_only=True,
+            ),
+        ),
+        'risk_threshold': (
+            0.5,
+            _double(
+                'Predicted clearance [m] below which a plan counts as risky and is corrected '
+                "(the paper's delta_s).",
+                0.0,
+                5.0,
+            ),
+        ),
+        'use_correction': (
+            True,
+            _plain(
+                'Apply risk-aware correction to risky plans (false: raw action prediction).', _BOOL
+            ),
+        ),
+        'checkpoint': (
+            str(default_checkpoint_path()),
+            _plain(
+                'Path of the .safetensors checkpoint (model config in its metadata).',
+                _STRING,
+                read_only=True,
+            ),
+        ),
+        'device': (
+            'cpu',
+            _plain('Torch device for the policy: cpu or cuda.', _STRING, read_only=True),
+        ),
+        'sensor_timeout': (
+            0.5,
+            _double(
+                'RGB, depth or odometry older than this [s] (header stamp vs node clock) '
+                'stops the robot.',
+                0.01,
+                60.0,
+            ),
+        ),
+        'goal_tolerance': (
+            0.25,
+            _double('Distance to the goal [m] at which it counts as reached.', 0.01, 100.0),
+        ),
+        'cmd_vel_stamped': (
+            False,
+            _plain(
+                'Publish geometry_msgs/TwistStamped on cmd_vel (Nav2 Jazzy) instead of Twist.',
+                _BOOL,
+                read_only=True,
+            ),
+        ),
+        'rgb_compressed': (
+            False,
+            _plain(
+                'Subscribe to camera/color/image_raw/compressed (jpeg, png) instead of the raw '
+                'image.',
+                _BOOL,
+                read_only=True,
+            ),
+        ),
+        'sync_slop': (
+            0.05,
+            _double(
+                'Largest RGB/depth stamp difference [s] that still pairs two frames.', 0.0, 1.0
+            ),
+        ),
+        'watchdog_factor': (
+            3.0,
+            _double(
+                'A tick not finished within watchdog_factor / control_rate_hz [s] makes the '
+                'watchdog publish zero velocity.',
+                1.0,
+                50.0,
+            ),
+        ),
+    }
+
+
+def _profile_descriptors(profile_name: str) -> dict[str, tuple[Any, ParameterDescriptor]]:
+    profile = robot_profile(profile_name)
+    body = profile.embodiment
+    return {
+        'embodiment.length': (
+            body.length,
+            _double('Body length along the heading [m]; default from robot.', 0.01, 10.0),
+        ),
+        'embodiment.width': (
+            body.width,
+            _double('Body width across the heading [m]; default from robot.', 0.01, 10.0),
+        ),
+        'embodiment.height': (
+            body.height,
+            _double('Body height above the ground [m]; default from robot.', 0.01, 10.0),
+        ),
+        'embodiment.max_traversable_height': (
+            body.max_traversable_height,
+            _double(
+                'P_max: tallest obstacle the body drives over [m], below embodiment.height; '
+                'default from robot.',
+                0.0,
+                10.0,
+            ),
+        ),
+        'max_linear_speed': (
+            profile.max_linear_speed,
+            _double('Largest |v| published [m/s]; default from robot.', 0.01, 10.0),
+        ),
+        'max_angular_speed': (
+            profile.max_angular_speed,
+            _double('Largest |w| published [rad/s]; default from robot.', 0.01, 20.0),
+        ),
+    }
+
+
+def _get(node: Node, name: str):
+    return node.get_parameter(name).value
+
+
+def declare_parameters(node: Node) -> NodeSettings:
+    """Declare every parameter on ``node`` and return the validated settings.
+
+    Raises :class:`ParameterError` (one line naming the parameter) when an override is out of
+    its range, of the wrong type, or the combination is invalid.
+    """
+    try:
+        robot = node.declare_parameter(
+            'robot',
+            DEFAULT_ROBOT,
+            _plain(
+                f'Robot profile: one of {sorted(ROBOT_PROFILES)}; sets the default body and speed '
+                'limits.',
+                _STRING,
+                read_only=True,
+            ),
+        ).value
+        if robot not in ROBOT_PROFILES:
+            raise ParameterError(
+                f'parameter robot: unknown robot {robot!r}; choose one of {sorted(ROBOT_PROFILES)}'
+            )
+        for name, (default, descriptor) in {
+            **_profile_descriptors(robot),
+            **_descriptors(),
+        }.items():
+            node.declare_parameter(name, default, descriptor)
+        node.declare_parameter(
+            'goal',
+            Parameter.Type.DOUBLE_ARRAY,
+            _plain(
+                'Goal [x, y] in metres relative to the start pose (the first odometry message), '
+                'x forward, y left; unset: wait for goal_pose.',
+                ParameterType.PARAMETER_DOUBLE_ARRAY,
+            ),
+        )
+    except ParameterError:
+        raise
+    except Exception as exc:  # rclpy's InvalidParameterValueException and type errors
+        hint = ''
+        if 'INTEGER' in str(exc) and 'DOUBLE' in str(exc):
+            hint = ' (write numbers with a decimal point: 1.0, [2.0, 0.0])'
+        raise ParameterError(f'invalid parameter: {exc}{hint}') from None
+    values = {
+        name: _get(node, name)
+        for name in (
+            'robot',
+            *EMBODIMENT_FIELDS,
+            *_descriptors(),
+            'max_linear_speed',
+            'max_angular_speed',
+        )
+    }
+    values['correction_threshold'] = DEFAULT_CORRECTION_THRESHOLD  # see declare_correction_...
+    try:
+        values['goal'] = _get(node, 'goal')
+    except ParameterUninitializedException:
+        values['goal'] = None
+    try:
+        return settings_from_values(values)
+    except ValueError as exc:
+        raise ParameterError(str(exc)) from None
+
+
+def declare_correction_threshold(node: Node, settings: NodeSettings, default: float):
+    """Declare ``correction_threshold`` once the policy is loaded: its default is the
+    checkpoint's calibrated tau (``default``), an explicit value overrides it. Returns the
+    settings with the value in force; raises ParameterError for an invalid override."""
+    default = float(default) if math.isfinite(float(default)) else DEFAULT_CORRECTION_THRESHOLD
+    default = min(max(default, 0.0), 1.0)
+    try:
+        value = node.declare_parameter(
+            'correction_threshold',
+            default,
+            _double(
+                'tau: a correction bin is feasible when its probability exceeds this; default: '
+                "the checkpoint's calibrated tau (metadata correction_threshold), else 0.5.",
+                0.0,
+                1.0,
+            ),
+        ).value
+    except Exception as exc:  # rclpy's InvalidParameterValueException and type errors
+        raise ParameterError(f'invalid parameter: {exc}') from None
+    return replace(settings, correction_threshold=float(value))
+
+
+def _goal_tuple(value) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    goal = tuple(float(v) for v in value)
+    if len(goal) != 2 or not all(math.isfinite(v) for v in goal):
+        raise ValueError(
+            f'parameter goal must be two finite numbers [x, y] in metres, got {list(value)!r}'
+        )
+    return goal  # type: ignore[return-value]
+
+
+def settings_from_values(values: dict[str, Any]) -> NodeSettings:
+    """Build settings from parameter values; raises ValueError naming the bad parameter."""
+    body = Embodiment(**{field: values[name] for name, field in EMBODIMENT_FIELDS.items()})
+    device = str(values['device'])
+    if device != 'cpu' and not device.startswith('cuda'):
+        raise ValueError(f'parameter device must be cpu or cuda[:N], got {device!r}')
+    return NodeSettings(
+        robot=str(values['robot']),
+        embodiment=body,
+        max_linear_speed=float(values['max_linear_speed']),
+        max_angular_speed=float(values['max_angular_speed']),
+        control_rate_hz=float(values['control_rate_hz']),
+        risk_threshold=float(values['risk_threshold']),
+        correction_threshold=float(values['correction_threshold']),
+        use_correction=bool(values['use_correction']),
+        checkpoint=str(values['checkpoint']),
+        device=device,
+        sensor_timeout=float(values['sensor_timeout']),
+        goal_tolerance=float(values['goal_tolerance']),
+        goal=_goal_tuple(values['goal']),
+        cmd_vel_stamped=bool(values['cmd_vel_stamped']),
+        rgb_compressed=bool(values['rgb_compressed']),
+        sync_slop=float(values['sync_slop']),
+        watchdog_factor=float(values['watchdog_factor']),
+    )
+
+
+_RUNTIME_FIELDS = {
+    'max_linear_speed',
+    'max_angular_speed',
+    'risk_threshold',
+    'correction_threshold',
+    'use_correction',
+    'sensor_timeout',
+    'goal_tolerance',
+    'sync_slop',
+    'watchdog_factor',
+}
+
+
+def validate_update(current: NodeSettings, updates: dict[str, Any]) -> NodeSettings:
+    """The settings after applying ``updates`` (name -> value), or ValueError with the reason.
+
+    Single-parameter ranges and types were already enforced by the descriptors; this checks
+    what spans parameters: the four embodiment values together (P_max below the height) and
+    the goal's shape. Parameters this node does not own (``use_sim_time``...) are ignored.
+    """
+    body = {field: getattr(current.embodiment, field) for field in EMBODIMENT_FIELDS.values()}
+    changes: dict[str, Any] = {}
+    for name, value in updates.items():
+        if name in EMBODIMENT_FIELDS:
+            body[EMBODIMENT_FIELDS[name]] = value
+        elif name == 'goal':
+            changes['goal'] = _goal_tuple(value)
+        elif name in _RUNTIME_FIELDS:
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f'parameter {name} must be finite, got {value!r}')
+            changes[name] = value
+    return replace(current, embodiment=Embodiment(**body), **changes)

@@ -1,0 +1,214 @@
+"""Record simulated episodes as rosbag2 MCAP bags, the way a real robot's recording looks.
+
+``python -m ea_nav_ros.recorder OUT --world gap --robot turtlebot4 --seed 0 --seconds 8``
+
+No DDS: the privileged expert (``ea_nav_core.sim.Expert``) drives the body in-process at
+``--control-rate`` (10 Hz, a typical local controller) with the command held between ticks,
+and every message is built with ``msg_adapters.builders`` on the rosbags Jazzy typestore and
+written by ``msg_adapters.bags.BagWriter`` (zstd-chunked MCAP, definitions embedded).
+
+Topics (relative names, DESIGN.md; log time = header stamp = sim time + ``--epoch``):
+``camera/color/image_raw`` Image rgb8, ``camera/depth/image_rect_raw`` Image 16UC1 mm
+(0 = no return), ``camera/color/camera_info`` CameraInfo, ``odom`` Odometry odom -> base_link,
+``goal_pose`` PoseStamped in odom (once, first message), ``cmd_vel`` Twist (what the expert
+commanded; ``ea-nav-replay`` never feeds it back to the node).
+
+Rates per robot (``RECORDING_RATES``, overridable): a TurtleBot 4's Create 3 base publishes
+odometry at 20 Hz and its camera runs at 15 fps; a Go2's sport-mode state gives odometry at
+50 Hz (downsampled from its 500 Hz state stream), with a RealSense at 30 fps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ea_nav_core.sim import Expert
+from ea_nav_core.sim.worlds import route_taken
+from ea_nav_ros import sim_rig
+from ea_nav_ros.sim_rig import RigConfig, SimRig, goal_message, sensor_messages
+from msg_adapters import builders
+from msg_adapters.bags import BagWriter, jazzy_typestore
+
+__all__ = ['RECORDING_RATES', 'DEFAULT_EPOCH_NS', 'Recording', 'record_episode', 'main']
+
+# robot -> (camera_rate_hz, odom_rate_hz)
+RECORDING_RATES = {'turtlebot4': (15, 20), 'go2': (30, 50), 'turtlebot3_burger': (15, 30)}
+DEFAULT_EPOCH_NS = 1_750_000_000_000_000_000  # like bags/synthetic_corridor: fixed, replayable
+_NS = 1_000_000_000
+
+
+@dataclass
+class Recording:
+    """What :func:`record_episode` wrote."""
+
+    path: Path
+    counts: dict[str, int] = field(default_factory=dict)
+    seconds: float = 0.0  # recorded sim time span [s]
+    arrived: bool = False
+    collisions: int = 0
+    route: str | None = None
+    size_bytes: int = 0
+
+
+def record_episode(
+    out: Path | str,
+    config: RigConfig,
+    seconds: float = 8.0,
+    *,
+    start_after_s: float = 0.0,
+    control_rate_hz: int = 10,
+    epoch_ns: int = DEFAULT_EPOCH_NS,
+    stop_after_arrival_s: float = 0.5,
+) -> Recording:
+    """Drive ``config``'s body with the expert and write ``seconds`` of it to the bag ``out``.
+
+    ``start_after_s`` of sim time are driven first without recording (to start the bag near
+    the interesting part); recording stops ``stop_after_arrival_s`` after the goal is reached.
+    """
+    if seconds <= 0.0 or start_after_s < 0.0:
+        raise ValueError(
+            f'seconds must be > 0 and start_after_s >= 0, got {seconds}, {start_after_s}'
+        )
+    if control_rate_hz <= 0 or config.base_rate_hz % control_rate_hz:
+        raise ValueError(
+            f'control_rate_hz {control_rate_hz} must divide the physics rate '
+            f'{config.base_rate_hz} Hz (lcm of the camera and odometry rates)'
+        )
+    rig = SimRig(config)
+    expert = Expert(rig.world, rig.profile, dt_s=1.0 / control_rate_hz)
+    if expert.path is None:
+        raise ValueError(
+            f'the expert finds no path for {rig.profile.name} in {config.world} seed '
+            f'{config.seed}; pick another seed or a smaller body'
+        )
+    control_every = config.base_rate_hz // control_rate_hz
+    start_ns = round(start_after_s * _NS)
+    end_ns = start_ns + round(seconds * _NS)
+    typestore = jazzy_typestore()
+    body = rig.profile.embodiment
+    custom = {
+        'ea_nav.generator': 'ea_nav_ros.recorder',
+        'ea_nav.world': config.world,
+        'ea_nav.seed': str(config.seed),
+        'ea_nav.robot': config.robot,
+        'ea_nav.embodiment_m': ' '.join(f'{v:.4f}' for v in body.as_vector()),
+        'ea_nav.camera_rate_hz': str(config.camera_rate_hz),
+        'ea_nav.odom_rate_hz': str(config.odom_rate_hz),
+        'ea_nav.start_after_s': f'{start_after_s:g}',
+    }
+    recording = Recording(Path(out))
+    first_ns: int | None = None
+    last_ns = 0
+    with BagWriter(out, typestore=typestore, custom_data=custom) as writer:
+
+        def write(topic: str, stamp_ns: int, msg) -> None:
+            nonlocal first_ns, last_ns
+            writer.write(topic, stamp_ns, msg)
+            first_ns = stamp_ns if first_ns is None else first_ns
+            last_ns = stamp_ns
+
+        event = rig.initial_event()
+        while True:
+            now = rig.now_ns
+            if now >= start_ns and first_ns is None:
+                write(
+                    sim_rig.TOPIC_GOAL,
+                    now + epoch_ns,
+                    goal_message(rig, now + epoch_ns, typestore),
+                )
+            if rig.step_index % control_every == 0:
+                x, y, yaw = rig.sim.pose
+                v, w = expert.act(x, y, yaw, rig.sim.v, rig.sim.w)
+                rig.set_command(v, w)
+                if now >= start_ns:
+                    write(sim_rig.TOPIC_CMD_VEL, now + epoch_ns, builders.twist(v, w, typestore))
+            if event is not None and now >= start_ns:
+                event.stamp_ns = now + epoch_ns
+                for topic, msg in sensor_messages(rig, event, typestore):
+                    write(topic, event.stamp_ns, msg)
+            if rig.arrival_ns is not None and now >= rig.arrival_ns + stop_after_arrival_s * _NS:
+                break
+            if now + rig.sim.dt_s * _NS > end_ns + 1:
+                break
+            event = rig.advance()
+        recording.counts = dict(writer.message_counts)
+    recording.seconds = 0.0 if first_ns is None else (last_ns - first_ns) / _NS
+    recording.arrived = rig.arrival_ns is not None
+    recording.collisions = rig.collision_events
+    recording.route = route_taken(rig.world, np.array(rig.trajectory)[:, :2])
+    recording.size_bytes = sum(f.stat().st_size for f in Path(out).iterdir())
+    return recording
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='python -m ea_nav_ros.recorder',
+        description='Record an expert-driven simulator episode as a rosbag2 MCAP directory.',
+    )
+    parser.add_argument('out', type=Path, help='output bag directory (must not exist)')
+    parser.add_argument('--world', default='gap', help='world kind (gap, curb, indoor, ...)')
+    parser.add_argument('--robot', default='turtlebot4', help='robot profile')
+    parser.add_argument('--seed', type=int, default=0, help='world seed')
+    parser.add_argument('--seconds', type=float, default=8.0, help='recorded sim time [s]')
+    parser.add_argument(
+        '--start-after',
+        type=float,
+        default=0.0,
+        help='sim time driven before recording starts [s]',
+    )
+    parser.add_argument(
+        '--body-scale',
+        type=float,
+        default=1.0,
+        help='length and width factor (Body+ 1.5, Body++ 2)',
+    )
+    parser.add_argument('--width', type=int, default=96, help='image width [px]')
+    parser.add_argument('--height', type=int, default=72, help='image height [px]')
+    parser.add_argument('--camera-rate', type=int, help='RGB-D rate [Hz] (default per robot)')
+    parser.add_argument('--odom-rate', type=int, help='odometry rate [Hz] (default per robot)')
+    parser.add_argument('--control-rate', type=int, default=10, help='expert cmd_vel rate [Hz]')
+    parser.add_argument(
+        '--depth-noise',
+        type=float,
+        default=0.003,
+        help='depth noise sigma = this * z^2 [m] (D435-like 0.003)',
+    )
+    args = parser.parse_args(argv)
+    camera_rate, odom_rate = RECORDING_RATES.get(args.robot, (15, 30))
+    try:
+        config = RigConfig(
+            world=args.world,
+            seed=args.seed,
+            robot=args.robot,
+            body_scale=args.body_scale,
+            image_width=args.width,
+            image_height=args.height,
+            camera_rate_hz=args.camera_rate or camera_rate,
+            odom_rate_hz=args.odom_rate or odom_rate,
+            depth_noise_per_m=args.depth_noise,
+        )
+        rec = record_episode(
+            args.out,
+            config,
+            args.seconds,
+            start_after_s=args.start_after,
+            control_rate_hz=args.control_rate,
+        )
+    except ValueError as exc:
+        print(f'recorder: {exc}', file=sys.stderr)
+        return 2
+    summary = ', '.join(f'{topic}: {n}' for topic, n in sorted(rec.counts.items()))
+    print(
+        f'wrote {rec.path} ({rec.size_bytes / 1e6:.2f} MB, {rec.seconds:.2f} s): {summary}; '
+        f'arrived {rec.arrived}, collisions {rec.collisions}, route {rec.route}'
+    )
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,594 @@
+"""ea-nav-replay: drive the real ea_nav node from a recording and record what it publishes.
+
+``ea-nav-replay IN --out OUT [--params FILE] [--realtime] [--json FILE] [--ros-args ...]``
+
+IN is a rosbag2 directory or a bare ``.mcap``. The bag's messages are converted to rclpy
+messages (``ea_nav_ros.cdr``) and published on their own topics through DDS, on the recording's
+clock (/clock, the node runs with ``use_sim_time``). The node runs in this process in its own
+MultiThreadedExecutor thread; a second node publishes the bag and records the node's outputs
+(cmd_vel, ~/plan, ~/markers, /diagnostics), which are written to OUT (rosbag2 MCAP) at the sim
+time they were published. A summary (ticks, commands, stops, corrections, latency) is printed.
+
+Deterministic mode (the default) makes every control tick happen at a defined sim time after its
+data has arrived: the control timer fires on the grid k * P of its period P (anchored at sim
+time 0, when it was created), so /clock is stepped to the midpoints t_k = (k + 1/2) P; between two
+steps the messages whose log time lies in (t_(k-1), t_k] are published one at a time, each
+waited for until the node has counted it, and after each step the replay waits until the
+node has completed the tick and its outputs have arrived. The same bag and parameters therefore
+give the same commands. ``--realtime`` publishes at the recording's pace instead, without waits.
+
+Exit codes: 0 done, 1 the node could not start or the replay stalled, 2 the input was corrupt or
+truncated (OUT holds the outputs for the part that could be read), 3 bad command line.
+
+``python -m ea_nav_ros.replay --make-golden`` replays every bag under ``bags/`` and writes
+``tests/golden/<bag>.json``, which ``tests/test_replay_golden.py`` compares against.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from ea_nav_ros.cdr import CdrError, cdr_to_rclpy, rclpy_message_class
+from ea_nav_ros.events import QUIET_PUB, QUIET_SUB
+from ea_nav_ros.node import EANavNode, StartupError, shutdown_executor
+from msg_adapters.bags import BagError, BagWriter, open_bag
+
+__all__ = ['ReplayError', 'ReplayResult', 'golden_record', 'main', 'replay']
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+GOLDEN_DIR = REPO_ROOT / 'tests' / 'golden'
+BAGS_DIR = REPO_ROOT / 'bags'
+# Output topics of a previous run and graph noise are never fed back into the node.
+_SKIPPED_TOPICS = {'/cmd_vel', '/diagnostics', '/clock', '/rosout', '/parameter_events'}
+_ACK_TIMEOUT_S = 1.0  # per try; a best-effort message not counted by then is sent again
+_ACK_TRIES = 3
+_TICK_TIMEOUT_S = 20.0
+_DISCOVERY_TIMEOUT_S = 10.0
+_OUTPUT_TYPES = {
+    'cmd_vel': None,  # Twist or TwistStamped, decided by the node's cmd_vel_stamped
+    'plan': 'nav_msgs/msg/Path',
+    'markers': 'visualization_msgs/msg/MarkerArray',
+    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+class ReplayError(RuntimeError):
+    """The replay could not run (node did not start, did not tick, outputs did not arrive)."""
+
+
+@dataclass
+class ReplayResult:
+    bag: str
+    ticks: int = 0
+    messages_in: int = 0
+    commands: list[tuple[int, float, float]] = field(default_factory=list)  # (ns, v, w)
+    states: list[str] = field(default_factory=list)
+    corrections: list[str] = field(default_factory=list)  # per tick: 'none' or degrees
+    tick_latencies_s: list[float] = field(default_factory=list)
+    outputs: dict[str, int] = field(default_factory=dict)  # topic -> messages recorded
+    damage: str | None = None  # why the input could not be read to its end
+    checkpoint_sha256: str = ''
+
+    @property
+    def stops(self) -> int:
+        return sum(1 for _, v, w in self.commands if v == 0.0 and w == 0.0)
+
+    @property
+    def moving(self) -> int:
+        return len(self.commands) - self.stops
+
+    @property
+    def corrected(self) -> int:
+        """Ticks whose command came from a corrected (rotated) plan."""
+        return sum(1 for s in self.states if s == 'correcting')
+
+    def summary(self) -> str:
+        lat = np.asarray(self.tick_latencies_s, dtype=np.float64)
+        latency = (
+            f'tick latency median {np.median(lat) * 1e3:.1f} ms, '
+            f'p99 {np.percentile(lat, 99) * 1e3:.1f} ms'
+            if lat.size
+            else 'no latency'
+        )
+        states: dict[str, int] = {}
+        for s in self.states:
+            states[s] = states.get(s, 0) + 1
+        text = (
+            f'{self.bag}: {self.messages_in} messages in, {self.ticks} ticks, '
+            f'{len(self.commands)} commands ({self.moving} moving, {self.stops} stops), '
+            f'{self.corrected} corrections, {latency}; states {states}; '
+            f'outputs {self.outputs}'
+        )
+        if self.damage:
+            text += f'; INPUT DAMAGED: {self.damage}'
+        return text
+
+
+def _read_bag(path: Path) -> tuple[list[tuple[str, str, int, object]], str | None]:
+    """Every input message (topic, msgtype, log ns, rclpy message) and the damage note, if any.
+
+    Messages are converted (``ea_nav_ros.cdr``) while reading, so one that does not
+    deserialise counts as damage at that point, like a broken chunk.
+    """
+    messages: list[tuple[str, str, int, object]] = []
+    damage = None
+    try:
+        with open_bag(path) as bag:
+            for topic, msgtype, stamp_ns, data in bag.iter_raw():
+                name = topic if topic.startswith('/') else f'/{topic}'
+                if name in _SKIPPED_TOPICS or name.startswith('/ea_nav/'):
+                    continue
+                try:
+                    msg = cdr_to_rclpy(msgtype, data)
+                except CdrError as exc:
+                    raise BagError(
+                        f'message {len(messages) + 1} on {topic} at log time '
+                        f'{stamp_ns} ns does not deserialise: {exc}'
+                    ) from exc
+                messages.append((topic, msgtype, stamp_ns, msg))
+    except BagError as exc:
+        damage = ' '.join(str(exc).split())
+    return messages, damage
+
+
+def _wait(predicate, timeout_s: float, poll_s: float = 0.0005) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll_s)
+    return True
+
+
+class _Driver:
+    """The replay's own node: publishes the bag and /clock, records the ea_nav outputs."""
+
+    def __init__(self, context: Context, ea_nav: EANavNode, topics: dict[str, str]) -> None:
+        self.node = Node('ea_nav_replay', context=context)
+        self._lock = threading.Lock()
+        self.sim_now_ns = 0
+        self.recorded: list[tuple[int, int, str, str, bytes]] = []  # (ns, seq, topic, type, cdr)
+        self.counts: dict[str, int] = {}
+        # no QoS event handlers (see ea_nav_ros.events: they make rclpy executors spin here)
+        quiet = QUIET_PUB
+        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10, **quiet)
+        self.publishers = {}
+        for topic, msgtype in topics.items():
+            self.publishers[topic] = self.node.create_publisher(
+                rclpy_message_class(msgtype), topic, 10, **quiet
+            )
+        reliable = QoSProfile(
+            history=QoSHistoryPolicy.KEEP_LAST,
+            depth=1000,
+            reliability=QoSReliabilityPolicy.RELIABLE,
+        )
+        stamped = ea_nav.settings.cmd_vel_stamped
+        self.output_topics: dict[str, str] = {}
+        for key, publisher in ea_nav.output_publishers.items():
+            msgtype = _OUTPUT_TYPES[key] or (
+                'geometry_msgs/msg/TwistStamped' if stamped else 'geometry_msgs/msg/Twist'
+            )
+            name = publisher.topic_name
+            self.output_topics[key] = name
+            self.counts[name] = 0
+            self.node.create_subscription(
+                rclpy_message_class(msgtype),
+                name,
+                lambda data, n=name, t=msgtype: self._record(n, t, data),
+                reliable,
+                raw=True,
+                **QUIET_SUB,
+            )
+
+    def _record(self, topic: str, msgtype: str, data: bytes) -> None:
+        with self._lock:
+            self.recorded.append((self.sim_now_ns, len(self.recorded), topic, msgtype, data))
+            self.counts[topic] += 1
+
+    def count(self, key: str) -> int:
+        with self._lock:
+            return self.counts[self.output_topics[key]]
+
+    def set_clock(self, ns: int) -> None:
+        with self._lock:
+            self.sim_now_ns = ns
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = int(ns // 1_000_000_000), int(ns % 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+
+def _checkpoint_sha256(path: str) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return ''
+
+
+def replay(
+    bag_path: str | Path,
+    out_path: str | Path | None,
+    *,
+    params_file: str | None = None,
+    ros_args: list[str] | None = None,
+    deterministic: bool = True,
+    policy=None,
+) -> ReplayResult:
+    """Replay ``bag_path`` through a fresh in-process ea_nav node; write outputs to ``out_path``.
+
+    ``ros_args``: extra node arguments after ``--ros-args`` (``-p goal:=[2.0,0.0]``, ``-r``).
+    ``policy``: optional stand-in for the checkpoint's policy (tests). Raises StartupError when
+    the node cannot start and ReplayError when it stalls; input damage is reported in
+    ``result.damage`` after the readable part was replayed and written.
+    """
+    bag_path = Path(bag_path)
+    messages, damage = _read_bag(bag_path)
+    result = ReplayResult(bag=bag_path.name, damage=damage, messages_in=len(messages))
+    cli_args = ['--ros-args']
+    if params_file:
+        cli_args += ['--params-file', str(params_file)]
+    cli_args += list(ros_args or [])
+    context = Context()
+    # No rclpy signal handler: Ctrl-C raises KeyboardInterrupt here and the finally cleans up.
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    ea_nav = driver = None
+    executors = []
+    threads = []
+    try:
+        ea_nav = EANavNode(
+            policy=policy,
+            context=context,
+            cli_args=cli_args,
+            parameter_overrides=[Parameter('use_sim_time', value=True)],
+        )
+        result.checkpoint_sha256 = _checkpoint_sha256(ea_nav.settings.checkpoint)
+        topics = {}
+        for topic, msgtype, _, _ in messages:
+            topics.setdefault(topic, msgtype)
+        driver = _Driver(context, ea_nav, topics)
+        node_executor = MultiThreadedExecutor(num_threads=3, context=context)
+        node_executor.add_node(ea_nav)
+        driver_executor = SingleThreadedExecutor(context=context)
+        driver_executor.add_node(driver.node)
+        executors = [node_executor, driver_executor]
+        for executor in executors:
+            thread = threading.Thread(target=executor.spin, daemon=True)
+            thread.start()
+            threads.append(thread)
+        _wait_for_graph(ea_nav, driver)
+        if deterministic:
+            _run_deterministic(ea_nav, driver, messages)
+        else:
+            _run_realtime(driver, messages)
+        commands_published = ea_nav.commands_published
+        if not _wait(lambda: driver.count('cmd_vel') >= commands_published, 5.0):
+            raise ReplayError(
+                f'only {driver.count("cmd_vel")} of {commands_published} '
+                'commands arrived at the recorder'
+            )
+        result.ticks = ea_nav.tick_count
+    finally:
+        if ea_nav is not None:
+            ea_nav.stop()
+        for executor in executors:
+            executor.shutdown(timeout_sec=2.0)
+        for thread in threads:
+            thread.join(timeout=2.0)
+        for executor in executors:
+            shutdown_executor(executor)
+        recorded = list(driver.recorded) if driver is not None else []
+        if driver is not None:
+            driver.node.destroy_node()
+        if ea_nav is not None:
+            ea_nav.destroy_node()
+        rclpy.try_shutdown(context=context)
+    _collect(result, recorded, driver)
+    if out_path is not None:
+        _write_outputs(Path(out_path), recorded, bag_path)
+    return result
+
+
+def _wait_for_graph(ea_nav: EANavNode, driver: _Driver) -> None:
+    """Wait until DDS discovery matched every publisher with its subscriber."""
+    inputs = _subscribed(ea_nav)
+    needed = [
+        (f'{pub.topic_name} -> ea_nav', pub)
+        for pub in driver.publishers.values()
+        if pub.topic_name in inputs
+    ]
+    needed.append(('/clock -> ea_nav', driver.clock_pub))
+    needed += [
+        (f'ea_nav -> recorder {p.topic_name}', p) for p in ea_nav.output_publishers.values()
+    ]
+    for what, publisher in needed:
+        if not _wait(
+            lambda p=publisher: p.get_subscription_count() > 0, _DISCOVERY_TIMEOUT_S, poll_s=0.01
+        ):
+            raise ReplayError(
+                f'DDS discovery did not match {what} within '
+                f'{_DISCOVERY_TIMEOUT_S} s (ROS_DOMAIN_ID / loopback set-up?)'
+            )
+
+
+def _subscribed(ea_nav: EANavNode) -> dict[str, str]:
+    """Resolved topic name -> the node's relative input name, for the topics it counts."""
+    return dict(ea_nav.input_topics)
+
+
+def _run_deterministic(ea_nav: EANavNode, driver: _Driver, messages) -> None:
+    if not messages:
+        return
+    period = ea_nav.control_period_ns
+    half = period // 2
+    start_ns, end_ns = messages[0][2], messages[-1][2]
+    # First tick: the grid midpoint at or before the first message, and never before P + P/2
+    # (the timer, created at sim time 0, first fires at P).
+    first = max(((start_ns - half) // period) * period + half, period + half)
+    counted = _subscribed(ea_nav)
+    index = 0
+    tick_time = first
+    ticks_done = ea_nav.tick_count
+    while True:
+        while index < len(messages) and messages[index][2] <= tick_time:
+            _publish_acked(ea_nav, driver, counted, messages[index])
+            index += 1
+        driver.set_clock(tick_time)
+        ticks_done += 1
+        if not _wait(lambda n=ticks_done: ea_nav.tick_count >= n, _TICK_TIMEOUT_S):
+            raise ReplayError(
+                f'the node did not tick at sim time {tick_time * 1e-9:.3f} s '
+                f'within {_TICK_TIMEOUT_S} s'
+            )
+        published = ea_nav.commands_published
+        if not _wait(
+            lambda n=published: driver.count('cmd_vel') >= n and driver.count('diagnostics') >= n,
+            5.0,
+        ):
+            raise ReplayError(
+                'the outputs of the tick at sim time '
+                f'{tick_time * 1e-9:.3f} s did not reach the recorder'
+            )
+        if index >= len(messages) and tick_time >= end_ns:
+            return
+        tick_time += period
+
+
+def _publish_acked(ea_nav: EANavNode, driver: _Driver, counted: dict[str, str], item) -> None:
+    topic, _, _, msg = item
+    publisher = driver.publishers[topic]
+    resolved = publisher.topic_name
+    if resolved not in counted:
+        publisher.publish(msg)
+        return
+    relative = counted[resolved]
+    before = ea_nav.received_count(relative)
+    for _ in range(_ACK_TRIES):
+        publisher.publish(msg)
+        if _wait(lambda: ea_nav.received_count(relative) > before, _ACK_TIMEOUT_S):
+            return
+    raise ReplayError(f'the node did not receive a message on {resolved} after {_ACK_TRIES} tries')
+
+
+def _run_realtime(driver: _Driver, messages) -> None:
+    if not messages:
+        return
+    start_ns = messages[0][2]
+    wall_start = time.monotonic()
+    for topic, _, stamp_ns, msg in messages:
+        delay = (stamp_ns - start_ns) * 1e-9 - (time.monotonic() - wall_start)
+        if delay > 0:
+            time.sleep(delay)
+        driver.set_clock(stamp_ns)
+        driver.publishers[topic].publish(msg)
+    time.sleep(0.2)
+
+
+def _collect(result: ReplayResult, recorded, driver: _Driver | None) -> None:
+    if driver is None:
+        return
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    cmd_topic = driver.output_topics['cmd_vel']
+    diag_topic = driver.output_topics['diagnostics']
+    for stamp_ns, _, topic, msgtype, data in sorted(recorded):
+        result.outputs[topic] = result.outputs.get(topic, 0) + 1
+        if topic == cmd_topic:
+            msg = deserialize_message(data, rclpy_message_class(msgtype))
+            twist = getattr(msg, 'twist', msg)
+            result.commands.append((stamp_ns, float(twist.linear.x), float(twist.angular.z)))
+        elif topic == diag_topic:
+            for status in deserialize_message(data, DiagnosticArray).status:
+                values = {kv.key: kv.value for kv in status.values}
+                if 'tick_latency_s' not in values:
+                    continue  # watchdog / shutdown notices are not ticks
+                result.states.append(values.get('state', ''))
+                result.corrections.append(values.get('correction_deg', 'n/a'))
+                result.tick_latencies_s.append(float(values['tick_latency_s']))
+
+
+def _write_outputs(out: Path, recorded, bag_path: Path) -> None:
+    with BagWriter(out, custom_data={'ea_nav.replay_of': str(bag_path)}) as writer:
+        for stamp_ns, _, topic, msgtype, data in sorted(recorded):
+            writer.write_raw(topic, msgtype, int(stamp_ns), data)
+
+
+# ---------------------------------------------------------------------- golden outputs
+GOLDEN_TOLERANCE = 1e-3  # m/s and rad/s: float differences between CPUs, not behaviour
+
+
+def golden_record(result: ReplayResult, params_file: str | None, ros_args: list[str]) -> dict:
+    """The JSON-able record a golden file holds (everything but wall-clock latencies)."""
+    return {
+        'bag': result.bag,
+        'params_file': params_file,
+        'ros_args': list(ros_args),
+        'checkpoint_sha256': result.checkpoint_sha256,
+        'ticks': result.ticks,
+        'commands': [[ns, round(v, 6), round(w, 6)] for ns, v, w in result.commands],
+        'states': result.states,
+        'corrections': result.corrections,
+        'damage': result.damage,
+    }
+
+
+def dump_record(record: dict) -> str:
+    """JSON with one top-level key per line and one command per line (reviewable diffs)."""
+    lines = []
+    for key, value in record.items():
+        if key == 'commands':
+            rows = ',\n'.join(f'  {json.dumps(row)}' for row in value)
+            lines.append(f'{json.dumps(key)}: [\n{rows}\n ]')
+        else:
+            lines.append(f'{json.dumps(key)}: {json.dumps(value)}')
+    return '{\n ' + ',\n '.join(lines) + '\n}\n'
+
+
+def _bag_robot(bag_dir: Path) -> str | None:
+    """The robot a recording was made with (metadata.yaml custom_data ``ea_nav.robot``)."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())
+        custom = info['rosbag2_bagfile_information'].get('custom_data') or {}
+    except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError):
+        return None
+    robot = custom.get('ea_nav.robot')
+    return str(robot) if robot else None
+
+
+def default_golden_args(bag_dir: Path) -> tuple[str | None, list[str]]:
+    """Parameters a golden replay uses: ``tests/golden/<bag>.params.yaml`` if present, else
+    ``config/<robot>.yaml`` for the robot named in the bag's metadata, else the TurtleBot 3
+    config. The bags carry their goal on goal_pose."""
+    own = GOLDEN_DIR / f'{bag_dir.name}.params.yaml'
+    robot_config = REPO_ROOT / 'config' / f'{_bag_robot(bag_dir) or "turtlebot3_burger"}.yaml'
+    if own.is_file():
+        params = own
+    elif robot_config.is_file():
+        params = robot_config
+    else:
+        params = REPO_ROOT / 'config' / 'turtlebot3_burger.yaml'
+    return str(params.relative_to(REPO_ROOT)), []
+
+
+def bag_directories(root: Path = BAGS_DIR) -> list[Path]:
+    return sorted(p.parent for p in root.glob('*/metadata.yaml'))
+
+
+def make_golden(bags: list[Path] | None = None) -> list[Path]:
+    written = []
+    GOLDEN_DIR.mkdir(parents=True, exist_ok=True)
+    for bag in bags or bag_directories():
+        params_file, ros_args = default_golden_args(bag)
+        result = replay(bag, None, params_file=str(REPO_ROOT / params_file), ros_args=ros_args)
+        print(result.summary())
+        path = GOLDEN_DIR / f'{bag.name}.json'
+        record = golden_record(result, params_file, ros_args)
+        path.write_text(dump_record(record))
+        written.append(path)
+        print(f'wrote {path}')
+    return written
+
+
+# ---------------------------------------------------------------------- command line
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='ea-nav-replay',
+        description='Replay a bag through the ea_nav node and record its '
+        'outputs. Arguments after --ros-args go to the node.',
+    )
+    parser.add_argument('bag', nargs='?', help='rosbag2 directory or .mcap file')
+    parser.add_argument('--out', help='output rosbag2 directory (must not exist)')
+    parser.add_argument('--params', help='ROS 2 params YAML (ea_nav: ros__parameters)')
+    parser.add_argument(
+        '--realtime', action='store_true', help='publish at the recording pace (not deterministic)'
+    )
+    parser.add_argument(
+        '--deterministic',
+        action='store_true',
+        default=True,
+        help='step /clock tick by tick (default)',
+    )
+    parser.add_argument('--json', help='also write the golden-style record of the run here')
+    parser.add_argument(
+        '--make-golden',
+        action='store_true',
+        help='replay every bag under bags/ and write tests/golden/<bag>.json',
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if '--ros-args' in argv:
+        cut = argv.index('--ros-args')
+        argv, ros_args = argv[:cut], [a for a in argv[cut + 1 :] if a != '--']
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return 3 if exc.code else 0
+    try:
+        if args.make_golden:
+            make_golden([Path(args.bag)] if args.bag else None)
+            return 0
+        if not args.bag or not args.out:
+            print('ea-nav-replay: give IN and --out OUT (see --help)', file=sys.stderr)
+            return 3
+        if Path(args.out).exists():
+            print(
+                f'ea-nav-replay: --out {args.out} exists already; not overwriting', file=sys.stderr
+            )
+            return 3
+        if not Path(args.bag).exists():
+            print(f'ea-nav-replay: input {args.bag} does not exist', file=sys.stderr)
+            return 3
+        result = replay(
+            args.bag,
+            args.out,
+            params_file=args.params,
+            ros_args=ros_args,
+            deterministic=not args.realtime,
+        )
+    except StartupError as exc:
+        print(f'ea-nav-replay: the node could not start: {exc}', file=sys.stderr)
+        return 1
+    except (ReplayError, BagError) as exc:
+        print(f'ea-nav-replay: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    print(result.summary())
+    print(f'outputs written to {args.out}')
+    if args.json:
+        Path(args.json).write_text(dump_record(golden_record(result, args.params, ros_args)))
+    if result.damage:
+        print(
+            f'ea-nav-replay: input {args.bag} is corrupt or truncated: {result.damage}; '
+            f'the outputs for the {result.messages_in} messages read were written',
+            file=sys.stderr,
+        )
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
