@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 # DDS discovery stays on loopback; a domain of its own so parallel runs do not hear each other.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 80) + 10 ))}
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 40) + 60 ))}
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export PYTHONHASHSEED=0
 rm -rf out/demo/run_small out/demo/run_large

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 req_stamp=.venv/.ea_nav_requirements.sha256
 pkg_stamp=.venv/.ea_nav_package.sha256
-want_req=$(sha256sum requirements.txt | cut -d' ' -f1)
+want_req=$(cat requirements.txt requirements-ml.txt | sha256sum | cut -d' ' -f1)
 want_pkg=$(cat setup.py setup.cfg | sha256sum | cut -d' ' -f1)
 if [ ! -f "$req_stamp" ] || [ "$(cat "$req_stamp")" != "$want_req" ]; then
   echo "[setup] creating .venv and installing requirements.txt (about 2 minutes)"
