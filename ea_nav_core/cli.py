@@ -3,11 +3,13 @@
     ea-nav generate --out data/pretrain --episodes 300 --kinds easy hard indoor --seed 0
     ea-nav train --stage pretrain --data data/pretrain --out-dir runs/pretrain --steps 2000
     torchrun --nproc_per_node 2 -m ea_nav_core.cli train ...   # DDP, gloo on CPU
+    ea-nav calibrate --checkpoint runs/finetune/model.safetensors --data data/val
     ea-nav eval --checkpoint runs/finetune/model.safetensors --out reports
 
 ``ea-nav train`` has one flag per field of ``ea_nav_core.train.config.TrainConfig``
 (``--out-dir``, ``--steps``, ``--no-augment``, ...); ``ea-nav eval`` one per field of
-``ea_nav_core.evaluate.config.EvalConfig``.
+``ea_nav_core.evaluate.config.EvalConfig``. ``ea-nav calibrate`` picks tau on validation
+episodes and writes it into the checkpoint (``ea_nav_core.evaluate.calibrate``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import types
 import typing
 
 __all__ = ['main', 'build_parser']
@@ -29,6 +32,9 @@ def _add_dataclass_flags(parser: argparse.ArgumentParser, cls) -> None:
             f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
         )
         origin = typing.get_origin(kind)
+        if origin in (typing.Union, types.UnionType):  # X | None: a flag of type X
+            (kind,) = [a for a in typing.get_args(kind) if a is not type(None)]
+            origin = typing.get_origin(kind)
         if kind is bool:
             parser.add_argument(
                 flag, dest=f.name, action=argparse.BooleanOptionalAction, default=default
@@ -87,6 +93,34 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _calibrate(args: argparse.Namespace) -> int:
+    import torch
+
+    from ea_nav_core.evaluate.calibrate import calibrate_checkpoint
+
+    torch.set_num_threads(args.threads)
+    sweep = calibrate_checkpoint(
+        args.checkpoint,
+        args.data,
+        args.out,
+        exclude_data=args.train_data,
+        frame_stride=args.frame_stride,
+        risk_threshold=args.risk_threshold,
+        max_mda_deg=args.max_mda_deg,
+        seed=args.seed,
+        report=args.report,
+        closed_loop_episodes=args.closed_loop_episodes,
+        closed_loop_kinds=tuple(args.closed_loop_kinds),
+    )
+    best = next(r for r in sweep.rows if r['tau'] == sweep.tau)
+    print(
+        f'[ea-nav calibrate] tau = {sweep.tau:g} ({sweep.criterion}): CSR '
+        f'{100 * best["CSR"]:.1f} %, MDA {best["MDA"]:.1f} deg on {sweep.n_samples} high-risk '
+        f'samples -> {args.out or args.checkpoint}'
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ea_nav_core.evaluate.config import EvalConfig
     from ea_nav_core.train.config import TrainConfig
@@ -124,6 +158,28 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser('eval', help="the paper's five experiments -> Markdown + PNG")
     _add_dataclass_flags(ev, EvalConfig)
     ev.set_defaults(func=_eval)
+
+    cal = sub.add_parser('calibrate', help='choose tau on validation episodes, store it')
+    cal.add_argument('--checkpoint', required=True, help='.safetensors to calibrate')
+    cal.add_argument('--data', nargs='+', required=True, help='validation episode dirs')
+    cal.add_argument('--out', default=None, help='checkpoint to write (default: in place)')
+    cal.add_argument(
+        '--train-data', nargs='*', default=[], help='training dirs: their worlds are dropped'
+    )
+    cal.add_argument('--frame-stride', type=int, default=3, help='every n-th frame')
+    cal.add_argument('--risk-threshold', type=float, default=0.5, help='high-risk, m')
+    cal.add_argument('--max-mda-deg', type=float, default=15.0, help='MDA bound, deg')
+    cal.add_argument('--seed', type=int, default=0)
+    cal.add_argument('--report', default=None, help='Markdown file for the sweep table')
+    cal.add_argument(
+        '--closed-loop-episodes',
+        type=int,
+        default=0,
+        help='validation worlds per kind for the closed-loop choice (0: offline criterion)',
+    )
+    cal.add_argument('--closed-loop-kinds', nargs='+', default=['hard', 'indoor'])
+    cal.add_argument('--threads', type=int, default=1, help='torch intra-op threads')
+    cal.set_defaults(func=_calibrate)
     return parser
 
 

@@ -10,13 +10,31 @@ One ``Policy.step`` (a control tick):
    ``decode_correction(p, correction_threshold)`` (smallest |angle|, ties to the negative bin).
    The whole raw trajectory is rotated about the robot (``rotate_trajectory(w, angle,
    origin=(0, 0))``) and Spatial Perception re-checks the rotated plan (``distances``; the raw
-   ones stay in ``raw_distances``). No feasible bin: the final plan is to stand still (all
-   waypoints at the origin, zero actions), ``stopped`` is set and ``cmd`` is (0, 0).
+   ones stay in ``raw_distances``). No feasible bin (no p > tau): no forward motion, but a
+   turn in place (see "Stop turn" below); ``stopped`` is set, all waypoints are at the origin.
 4. (v, w) of the final plan come from ``kinematics.waypoints_to_actions``: the unicycle that
    starts at the robot (yaw 0) and passes exactly through every rotated waypoint. For a
    rotation by a the first arc ends at heading 2 * (alpha_1 + a), so the first command turns by
    about twice the correction over ``horizon_dt_s`` (then the plan is replanned next tick).
    ``cmd`` = the first action, each component clamped to +-its limit when one is given.
+
+Stop turn (risky, correction on, no bin with p > tau): the final plan keeps every waypoint at
+the origin and v = 0 exactly, and turns in place at ``stop_turn_rate_rad_s`` (default
+``DEFAULT_STOP_TURN_FRACTION`` = 0.5 of ``max_angular_speed``, or
+``DEFAULT_STOP_TURN_RATE_RAD_S`` when no angular limit is given; 0 stands still as before).
+Every action of the plan reads (0, w) and ``cmd`` is (0.0, w), w clamped to the limit. The side
+is the sign of the p-weighted mean bin angle sum(p_i a_i) / sum(p_i) (the side where the
+correction head sees the more promising bins); when that mean is within half a bin
+(``STOP_TURN_AMBIGUOUS_DEG``) of 0, the goal's side (sign of goal y, left when 0). Once chosen,
+the side is kept while the following ticks stay stopped (no left-right dithering in front of an
+obstacle); a tick that is not stopped, ``reset`` or a history reset forgets it. While a stop
+turn runs, the plan counts as risky up to ``risk_threshold + stop_clear_margin_m`` (default
+``DEFAULT_STOP_CLEAR_MARGIN_M``): the robot keeps turning until the raw plan is clear by that
+margin (or a bin becomes feasible), so it does not drive off along a plan that only just
+passes the threshold.
+
+``correction_threshold=None`` (the default) means the checkpoint's calibrated tau (metadata
+key ``correction_threshold``, written by ``ea-nav calibrate``), else 0.5; a float overrides it.
 
 History before it is full (first ticks, or after ``reset`` / a gap): a missing slot repeats
 the next newer frame that is present (at the very start, the current frame fills every slot);
@@ -34,16 +52,22 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .correction import decode_correction, rotate_trajectory
+from .correction import BINS_DEG, decode_correction, rotate_trajectory
 from .embodiment import Embodiment
 from .model import EANav
-from .model.checkpoint import CheckpointError, load_checkpoint
+from .model.checkpoint import CheckpointError, load_checkpoint, read_metadata
 from .model.kinematics import waypoints_to_actions
 from .model.preprocess import preprocess_depth, preprocess_rgb
 
-__all__ = ['Policy', 'Plan', 'CheckpointError']
+__all__ = ['Policy', 'Plan', 'CheckpointError', 'stop_turn_side']
 
 PRECISIONS = ('fp32', 'bf16')
+DEFAULT_CORRECTION_THRESHOLD = 0.5  # tau when neither the caller nor the checkpoint sets one
+CORRECTION_THRESHOLD_KEY = 'correction_threshold'  # checkpoint metadata key of calibrated tau
+DEFAULT_STOP_TURN_FRACTION = 0.5  # stop turn rate as a fraction of max_angular_speed
+DEFAULT_STOP_TURN_RATE_RAD_S = 0.5  # stop turn rate when no angular limit is given, rad/s
+DEFAULT_STOP_CLEAR_MARGIN_M = 0.2  # extra clearance to leave a stop turn, m
+STOP_TURN_AMBIGUOUS_DEG = 2.5  # |p-weighted mean bin angle| below this: turn to the goal side
 
 
 @dataclass(frozen=True)
@@ -56,10 +80,10 @@ class Plan:
     raw_waypoints: np.ndarray  # (H, 2) m, Action Prediction's plan
     raw_actions: np.ndarray  # (H, 2)
     raw_distances: np.ndarray  # (H,) m
-    risky: bool  # min(raw_distances) < risk_threshold
+    risky: bool  # min(raw_distances) < risk_threshold (+ stop_clear_margin_m in a stop turn)
     correction_deg: float | None  # applied rotation (CCW +), None when not corrected
     feasibility: np.ndarray | None  # (19,) p_corr over BINS_DEG, None when not evaluated
-    stopped: bool  # risky, correction on, no feasible bin -> no forward motion
+    stopped: bool  # risky, correction on, no feasible bin -> no forward motion (turn in place)
     cmd: tuple[float, float]  # (v m/s, w rad/s) to send now, clamped to the limits
     history_full: bool  # all k history slots held a real frame at the right spacing
     tick_s: float  # wall time of this step, s
@@ -71,6 +95,26 @@ class _Frame:
     stamp_s: float
     feats: torch.Tensor | None  # (n_f, C_enc) cached encoding
     image: torch.Tensor | None  # (3, S, S) preprocessed, kept only without the cache
+
+
+def _check_tau(value, name: str) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return value
+
+
+def stop_turn_side(feasibility: np.ndarray, goal_y_m: float) -> int:
+    """+1 (CCW, left) or -1 (CW, right): the sign of the p-weighted mean bin angle, or the
+    goal's side (left when the goal is straight ahead) when that mean is within
+    ``STOP_TURN_AMBIGUOUS_DEG`` of 0 or every p is 0."""
+    p = np.asarray(feasibility, dtype=np.float64).reshape(-1)
+    total = float(p.sum())
+    if total > 0 and math.isfinite(total):
+        mean_deg = float(np.dot(p, BINS_DEG)) / total
+        if abs(mean_deg) >= STOP_TURN_AMBIGUOUS_DEG:
+            return 1 if mean_deg > 0 else -1
+    return -1 if goal_y_m < 0 else 1
 
 
 def _check_limit(value, name: str) -> float | None:
@@ -92,11 +136,14 @@ class Policy:
         *,
         cache_frames: bool = True,
         precision: str = 'fp32',
+        correction_threshold: float | None = None,
     ) -> None:
         """``cache_frames=False`` re-encodes all k frames every tick (reference / benchmark).
 
         ``precision='bf16'`` casts the model's weights to bfloat16 in place (the fast CPU path;
-        normalisation and kinematics stay float32).
+        normalisation and kinematics stay float32). ``correction_threshold``: the tau that
+        ``step(correction_threshold=None)`` uses (``load`` passes the checkpoint's calibrated
+        value); None: ``DEFAULT_CORRECTION_THRESHOLD``.
         """
         if not isinstance(model, EANav):
             raise TypeError(f'Policy needs an EANav model, got {type(model).__name__}')
@@ -110,16 +157,35 @@ class Policy:
         self.cfg = model.cfg
         self.precision = precision
         self.cache_frames = cache_frames
+        self.correction_threshold = (
+            DEFAULT_CORRECTION_THRESHOLD
+            if correction_threshold is None
+            else _check_tau(correction_threshold, 'correction_threshold')
+        )
         self._frames: list[_Frame] = []
+        self._stop_side = 0  # side of the running stop turn (+1 left, -1 right), 0: none
 
     @classmethod
     def load(cls, path, device: str | torch.device = 'cpu', **kwargs) -> Policy:
-        """Policy from a ``.safetensors`` checkpoint; raises ``CheckpointError``."""
-        return cls(load_checkpoint(path, device=device), device=device, **kwargs)
+        """Policy from a ``.safetensors`` checkpoint; raises ``CheckpointError``. The default
+        tau is the checkpoint's ``correction_threshold`` metadata when it holds one."""
+        model = load_checkpoint(path, device=device)
+        if kwargs.get('correction_threshold') is None:
+            value = read_metadata(path).get(CORRECTION_THRESHOLD_KEY)
+            if value is not None:
+                try:
+                    kwargs['correction_threshold'] = float(value)
+                except ValueError as exc:
+                    raise CheckpointError(
+                        f'checkpoint {str(path)!r}: metadata {CORRECTION_THRESHOLD_KEY!r} is '
+                        f'not a number: {value!r}'
+                    ) from exc
+        return cls(model, device=device, **kwargs)
 
     def reset(self) -> None:
-        """Forget the frame history (new episode, time jump)."""
+        """Forget the frame history and the stop turn's side (new episode, time jump)."""
         self._frames.clear()
+        self._stop_side = 0
 
     # --- history -------------------------------------------------------------------------------
     def _add_frame(self, rgb01: torch.Tensor, stamp_s: float) -> None:
@@ -167,12 +233,19 @@ class Policy:
         *,
         use_correction: bool = True,
         risk_threshold: float = 0.5,
-        correction_threshold: float = 0.5,
+        correction_threshold: float | None = None,
         max_linear_speed: float | None = None,
         max_angular_speed: float | None = None,
+        stop_turn_rate_rad_s: float | None = None,
+        stop_clear_margin_m: float = DEFAULT_STOP_CLEAR_MARGIN_M,
     ) -> Plan:
         """Plan from the current RGB (h, w, 3) uint8, depth (h, w) m (NaN invalid), goal (2,) m
-        in the base frame, the robot's embodiment and the frames' sensor stamp (s)."""
+        in the base frame, the robot's embodiment and the frames' sensor stamp (s).
+
+        ``correction_threshold`` None: the policy's (checkpoint's) tau. ``stop_turn_rate_rad_s``
+        (>= 0) None: ``DEFAULT_STOP_TURN_FRACTION`` x ``max_angular_speed``, or
+        ``DEFAULT_STOP_TURN_RATE_RAD_S`` without a limit; ``stop_clear_margin_m`` (>= 0): the
+        extra clearance that ends a stop turn (module docstring, "Stop turn")."""
         t0 = time.perf_counter()
         if not isinstance(embodiment, Embodiment):
             raise TypeError(
@@ -185,14 +258,35 @@ class Policy:
         stamp_s = float(stamp_s)
         if not math.isfinite(stamp_s):
             raise ValueError(f'stamp_s must be finite seconds, got {stamp_s!r}')
-        for name, value in (
-            ('risk_threshold', risk_threshold),
-            ('correction_threshold', correction_threshold),
-        ):
-            if not math.isfinite(float(value)):
-                raise ValueError(f'{name} must be finite, got {value!r}')
+        _check_tau(risk_threshold, 'risk_threshold')
+        tau = (
+            self.correction_threshold
+            if correction_threshold is None
+            else _check_tau(correction_threshold, 'correction_threshold')
+        )
         v_max = _check_limit(max_linear_speed, 'max_linear_speed')
         w_max = _check_limit(max_angular_speed, 'max_angular_speed')
+        if stop_turn_rate_rad_s is None:
+            turn_rate = (
+                DEFAULT_STOP_TURN_RATE_RAD_S
+                if w_max is None
+                else DEFAULT_STOP_TURN_FRACTION * w_max
+            )
+        else:
+            turn_rate = float(stop_turn_rate_rad_s)
+            if not math.isfinite(turn_rate) or turn_rate < 0:
+                raise ValueError(
+                    f'stop_turn_rate_rad_s must be a finite rate >= 0 rad/s or None, got '
+                    f'{stop_turn_rate_rad_s!r}'
+                )
+        if w_max is not None:
+            turn_rate = min(turn_rate, w_max)
+        margin = float(stop_clear_margin_m)
+        if not math.isfinite(margin) or margin < 0:
+            raise ValueError(
+                f'stop_clear_margin_m must be a finite distance >= 0 m, got '
+                f'{stop_clear_margin_m!r}'
+            )
         size = self.cfg.image_size
         rgb01 = torch.from_numpy(preprocess_rgb(rgb, size)).to(self.device)
         depth = torch.from_numpy(preprocess_depth(depth_m, size)).to(self.device)
@@ -208,7 +302,8 @@ class Policy:
             raw_wp = out['waypoints'][0].double().cpu().numpy()
             raw_act = out['actions'][0].double().cpu().numpy()
             raw_dist = out['distances'][0].double().cpu().numpy()
-            risky = bool(raw_dist.min() < risk_threshold)
+            gate_m = risk_threshold + (margin if self._stop_side and use_correction else 0.0)
+            risky = bool(raw_dist.min() < gate_m)
             wp, act, dist = raw_wp, raw_act, raw_dist
             angle, feas, stopped = None, None, False
             if risky and use_correction:
@@ -216,11 +311,14 @@ class Policy:
                     out['context'], out['z_dist'], out['waypoints']
                 )
                 feas = torch.sigmoid(logits)[0].double().cpu().numpy()
-                angle = decode_correction(feas, correction_threshold)
+                angle = decode_correction(feas, tau)
                 if angle is None:
                     stopped = True
+                    if self._stop_side == 0:
+                        self._stop_side = stop_turn_side(feas, float(goal[1]))
                     wp = np.zeros_like(raw_wp)
                     act = np.zeros_like(raw_act)
+                    act[:, 1] = self._stop_side * turn_rate
                 elif angle != 0.0:
                     wp = rotate_trajectory(raw_wp, angle, origin=(0.0, 0.0))
                     act = waypoints_to_actions(torch.from_numpy(wp), self.cfg.horizon_dt_s).numpy()
@@ -228,7 +326,9 @@ class Policy:
                     wp_t = torch.from_numpy(wp.astype(np.float32)).to(self.device)[None]
                     dist = self.model.predict_distances(out['context'], wp_t, m)[0][0]
                     dist = dist.double().cpu().numpy()
-        v, w = (0.0, 0.0) if stopped else (float(act[0, 0]), float(act[0, 1]))
+        if not stopped:
+            self._stop_side = 0
+        v, w = (0.0, float(act[0, 1])) if stopped else (float(act[0, 0]), float(act[0, 1]))
         if v_max is not None:
             v = min(max(v, -v_max), v_max)
         if w_max is not None:

@@ -79,6 +79,9 @@ BASE_FRAMES = ('base_link', 'base_footprint')
 DIAGNOSTIC_NAME = 'ea_nav: policy'
 MALFORMED_LOG_PERIOD_S = 2.0  # per topic, so a burst of bad messages cannot flood the log
 _LATENCY_WINDOW = 200  # ticks kept for the diagnostics' latency percentiles
+# Callbacks read the clock before they take the state lock, so two of them can arrive in the
+# opposite order by microseconds; only a larger step back is a real jump (a bag loop, a sim reset).
+TIME_JUMP_MIN_S = 0.05
 
 
 class StartupError(RuntimeError):
@@ -344,7 +347,7 @@ class EANavNode(Node):
         """Reset history and buffers when the node clock goes backwards (a bag loop)."""
         last = self._last_now_ns
         self._last_now_ns = now_ns if last is None else max(now_ns, last)
-        if last is None or now_ns >= last:
+        if last is None or last - now_ns <= TIME_JUMP_MIN_S * 1e9:
             return
         self._last_now_ns = now_ns
         self._time_jumps += 1

@@ -11,7 +11,7 @@ from ea_nav_core.embodiment import Embodiment
 from ea_nav_core.model import EANav, EANavConfig
 from ea_nav_core.model.checkpoint import save_checkpoint
 from ea_nav_core.model.kinematics import actions_to_waypoints
-from ea_nav_core.policy import CheckpointError, Plan, Policy
+from ea_nav_core.policy import CheckpointError, Plan, Policy, stop_turn_side
 
 TB4 = Embodiment.preset('turtlebot4')
 GO2 = Embodiment.preset('go2')
@@ -82,13 +82,103 @@ def test_risky_plan_is_rotated_by_the_smallest_feasible_bin():
     assert np.allclose(plan.raw_distances, 0.2, atol=1e-5)
 
 
-def test_no_feasible_bin_stops_the_robot():
+def set_corr_logits(model, logits_by_deg, rest=-8.0):
+    """Constant correction head: bin b gets logit logits_by_deg.get(b, rest)."""
+    with torch.no_grad():
+        corr = model.risk_aware_correction.head[-1]
+        corr.weight.zero_()
+        corr.bias.copy_(torch.tensor([logits_by_deg.get(float(b), rest) for b in BINS_DEG]))
+    return model
+
+
+def step_at(policy, goal, stamp_s=0.0, **kw):
+    rgb, depth = next(frames(1))
+    return policy.step(rgb, depth, goal, TB4, stamp_s, **kw)
+
+
+def test_no_feasible_bin_stops_forward_motion_and_turns_in_place():
     policy = Policy(force_heads(make_model(), dist_m=0.1, feasible_deg=set()))
-    plan = one_step(policy)
+    plan = one_step(policy, max_angular_speed=1.0)  # goal (2, 0): ahead, p symmetric -> left
     assert plan.risky and plan.stopped and plan.correction_deg is None
-    assert plan.cmd == (0.0, 0.0)
-    assert np.all(plan.waypoints == 0) and np.all(plan.actions == 0)
+    assert plan.cmd == (0.0, 0.5)  # half the angular limit, CCW
+    assert plan.cmd[0] == 0.0
+    assert np.all(plan.waypoints == 0)
+    assert np.all(plan.actions[:, 0] == 0) and np.all(plan.actions[:, 1] == 0.5)
     assert plan.raw_waypoints[-1, 0] == pytest.approx(0.4, abs=1e-6)
+
+
+def test_stop_turn_goes_to_the_goal_side_when_the_bins_are_symmetric():
+    policy = Policy(force_heads(make_model(), dist_m=0.1, feasible_deg=set()))
+    plan = step_at(policy, [1.0, -1.0], max_angular_speed=2.0)
+    assert plan.stopped and plan.cmd == (0.0, -1.0)  # goal on the right: CW at 2.0 / 2
+
+
+def test_stop_turn_follows_the_p_weighted_side_over_the_goal_side():
+    model = force_heads(make_model(), dist_m=0.1, feasible_deg=set())
+    # -30 deg has p = sigmoid(-0.5) = 0.38 < tau: nothing decodes, but the right looks better
+    policy = Policy(set_corr_logits(model, {-30.0: -0.5}))
+    plan = step_at(policy, [1.0, 1.0], max_angular_speed=1.0)  # goal on the left
+    assert plan.stopped and plan.feasibility[BINS_DEG == -30.0][0] == pytest.approx(0.3775, 1e-3)
+    assert plan.cmd == (0.0, -0.5)
+
+
+def test_stop_turn_rate_keyword_default_limit_and_zero():
+    policy = Policy(force_heads(make_model(), dist_m=0.1, feasible_deg=set()))
+    assert one_step(policy, max_angular_speed=1.0, stop_turn_rate_rad_s=0.3).cmd == (0.0, 0.3)
+    clamped = one_step(policy, max_angular_speed=1.0, stop_turn_rate_rad_s=2.0)
+    assert clamped.cmd == (0.0, 1.0) and np.all(clamped.actions[:, 1] == 1.0)
+    assert one_step(policy).cmd == (0.0, 0.5)  # no limit: DEFAULT_STOP_TURN_RATE_RAD_S
+    still = one_step(policy, stop_turn_rate_rad_s=0.0)
+    assert still.stopped and still.cmd == (0.0, 0.0) and np.all(still.actions == 0)
+    with pytest.raises(ValueError, match='stop_turn_rate_rad_s'):
+        one_step(policy, stop_turn_rate_rad_s=-0.1)
+    with pytest.raises(ValueError, match='stop_clear_margin_m'):
+        one_step(policy, stop_clear_margin_m=float('nan'))
+
+
+def test_stop_turn_keeps_its_side_until_a_tick_is_not_stopped():
+    policy = Policy(force_heads(make_model(), dist_m=0.1, feasible_deg=set()))
+    kw = {'max_angular_speed': 1.0}
+    assert step_at(policy, [1.0, 1.0], 0.0, **kw).cmd == (0.0, 0.5)
+    assert step_at(policy, [1.0, -1.0], 0.1, **kw).cmd == (0.0, 0.5)  # still left
+    # 0.1 m clears a 0.05 m threshold, but not the 0.2 m margin a running stop turn adds
+    held = step_at(policy, [1.0, -1.0], 0.15, risk_threshold=0.05, **kw)
+    assert held.risky and held.stopped and held.cmd == (0.0, 0.5)
+    free = step_at(policy, [1.0, -1.0], 0.2, risk_threshold=0.05, stop_clear_margin_m=0.0, **kw)
+    assert not free.risky and not free.stopped
+    assert free.cmd[0] == pytest.approx(0.25, rel=1e-5)
+    assert step_at(policy, [1.0, -1.0], 0.3, **kw).cmd == (0.0, -0.5)  # chosen afresh
+    policy.reset()
+    assert step_at(policy, [1.0, 1.0], 0.0, **kw).cmd == (0.0, 0.5)
+
+
+def test_default_tau_comes_from_the_checkpoint(tmp_path):
+    model = set_corr_logits(force_heads(make_model(), dist_m=0.1, feasible_deg=set()), {10: -1})
+    plain = tmp_path / 'plain.safetensors'
+    calibrated = tmp_path / 'calibrated.safetensors'
+    save_checkpoint(model, plain)
+    save_checkpoint(model, calibrated, {'correction_threshold': '0.2'})
+    assert one_step(Policy.load(plain)).stopped  # p(10 deg) = 0.27 < 0.5
+    loaded = Policy.load(calibrated)
+    assert loaded.correction_threshold == 0.2
+    assert one_step(loaded).correction_deg == 10.0
+    assert one_step(loaded, correction_threshold=0.5).stopped  # an explicit float wins
+    assert one_step(Policy(model, correction_threshold=0.2)).correction_deg == 10.0
+    bad = tmp_path / 'bad_tau.safetensors'
+    save_checkpoint(model, bad, {'correction_threshold': 'high'})
+    with pytest.raises(CheckpointError, match='correction_threshold'):
+        Policy.load(bad)
+
+
+def test_stop_turn_side_helper():
+    p = np.full(19, 0.1)
+    assert stop_turn_side(p, goal_y_m=-0.3) == -1
+    assert stop_turn_side(p, goal_y_m=0.0) == 1
+    p[BINS_DEG == 45.0] = 0.2  # mean 45 * 0.1 / 2.0 = 2.25 deg < 2.5: still ambiguous
+    assert stop_turn_side(p, goal_y_m=-0.3) == -1
+    p[BINS_DEG == 45.0] = 0.3  # mean 45 * 0.2 / 2.1 = 4.3 deg: left
+    assert stop_turn_side(p, goal_y_m=-0.3) == 1
+    assert stop_turn_side(np.zeros(19), goal_y_m=0.5) == 1
 
 
 def test_safe_plan_is_left_alone_and_correction_not_run():

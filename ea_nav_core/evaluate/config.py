@@ -38,7 +38,7 @@ class EvalConfig:
     size_base: str = 'turtlebot4'  # height / P_max / limits of the S..L sizes
     image_size: int = 64
     max_steps: int = 0  # closed-loop step limit; 0: 2x straight-line time at top speed + 10 s
-    correction_threshold: float = 0.5  # tau
+    correction_threshold: float | None = None  # tau; None: each checkpoint's calibrated, else 0.5
     risk_threshold: float = 0.5  # delta_s
     threads: int = 2
     seed: int = 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -58,10 +59,21 @@ def _load(path: str):
     return load_checkpoint(path) if path else None
 
 
-def _policy(model):
+def _tau(cfg: EvalConfig, path: str) -> float:
+    """tau for a checkpoint: the flag, else its calibrated metadata, else the default."""
+    from ea_nav_core.model.checkpoint import read_metadata
+    from ea_nav_core.policy import CORRECTION_THRESHOLD_KEY, DEFAULT_CORRECTION_THRESHOLD
+
+    if cfg.correction_threshold is not None:
+        return float(cfg.correction_threshold)
+    value = read_metadata(path).get(CORRECTION_THRESHOLD_KEY) if path else None
+    return DEFAULT_CORRECTION_THRESHOLD if value is None else float(value)
+
+
+def _policy(model, tau: float):
     from ea_nav_core.policy import Policy
 
-    return Policy(model)
+    return Policy(model, correction_threshold=tau)
 
 
 def run_evaluation(cfg: EvalConfig) -> list[Path]:
@@ -73,13 +85,19 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     exclude = training_world_seeds(cfg.train_data)
-    ours = _load(cfg.checkpoint or str(default_checkpoint_path()))
+    ours_path = cfg.checkpoint or str(default_checkpoint_path())
+    ours = _load(ours_path)
+    tau_ours = _tau(cfg, ours_path)
+    tau_no_token = _tau(cfg, cfg.no_token_checkpoint)
+    cfg = dataclasses.replace(cfg, correction_threshold=tau_ours)  # Table 3 uses ours
     no_aug = _load(cfg.no_aug_checkpoint)
     no_token = _load(cfg.no_token_checkpoint)
     written: list[Path] = []
     facts: dict = {
         'checkpoint': cfg.checkpoint or str(default_checkpoint_path()),
         'training_world_seeds_excluded': len(exclude),
+        'correction_threshold': tau_ours,
+        'correction_threshold_no_token': tau_no_token,
     }
     timing = model_timing(ours.cfg, 0.1)
     exps = set(cfg.experiments)
@@ -116,9 +134,12 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
             facts['correction'] = {
                 k: {'ours': v['ours'], 'random': v['random'], 'n': v['n']} for k, v in res.items()
             }
-    policies = {'ours_corr': (_policy(ours), True), 'ours_nocorr': (_policy(ours), False)}
+    policies = {
+        'ours_corr': (_policy(ours, tau_ours), True),
+        'ours_nocorr': (_policy(ours, tau_ours), False),
+    }
     if no_token is not None:
-        policies['ours_notoken'] = (_policy(no_token), True)
+        policies['ours_notoken'] = (_policy(no_token, tau_no_token), True)
     if 'navigation' in exps:
         from ea_nav_core.evaluate.experiments_closed_loop import navigation_experiment
 
@@ -176,6 +197,7 @@ def _pretrain(cfg: EvalConfig, records, timing, exclude, facts) -> Path:
     from ea_nav_core.embodiment import robot_profile
     from ea_nav_core.evaluate.experiments_closed_loop import pretrain_experiment
     from ea_nav_core.evaluate.navigation import episode_worlds, nav_summary, run_methods
+    from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD
     from ea_nav_core.train.training_set import TrainingSet
 
     val_loss, sr = {}, {}
@@ -205,7 +227,7 @@ def _pretrain(cfg: EvalConfig, records, timing, exclude, facts) -> Path:
                 profile,
                 cfg.robot,
                 worlds,
-                {'stage1': (_policy(model), False)},
+                {'stage1': (_policy(model, DEFAULT_CORRECTION_THRESHOLD), False)},
                 cfg.image_size,
                 _log,
                 cfg.max_steps,
