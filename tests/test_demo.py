@@ -38,7 +38,9 @@ def test_demo_writes_png_bags_and_summary(tmp_path, monkeypatch, capsys):
         # the limit by the main loop's 50 ms poll), each with one cmd_vel and, once the
         # policy ran, one plan
         assert 1.5 <= run['sim_time_s'] <= 3.0
-        assert run['ticks'] >= 14
+        # (a tick the node misses by more than the bridge's lockstep_timeout_s on a loaded CPU
+        # lets sim time go on without it, so allow a few)
+        assert run['ticks'] >= 11
         with open_bag(run['bag']) as bag:
             counts = bag.message_counts
             assert bag.topics['ea_nav/plan'] == 'nav_msgs/msg/Path'

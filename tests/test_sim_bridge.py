@@ -73,9 +73,11 @@ class Listener:
             self.node.create_subscription(cls, topic, self.got[key].append, qos)
         self.cmd_pub = self.node.create_publisher(cmd_type, 'cmd_vel', 10)
 
-    def drive(self, v: float, w: float, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+    def drive(self, v: float, w: float, seconds: float, until=None) -> None:
+        """Publish (v, w) for ``seconds`` of wall time, or, with ``until``, until it holds
+        (at most 20 s): a loaded CPU runs the bridge slower than its real-time factor."""
+        end = time.monotonic() + (20.0 if until is not None else seconds)
+        while time.monotonic() < end and not (until is not None and until()):
             msg = Twist()
             msg.linear.x, msg.angular.z = v, w
             self.cmd_pub.publish(msg)
@@ -120,7 +122,7 @@ def test_sensors_goal_and_clock_arrive_and_odometry_follows_cmd_vel():
         got = listener.got
         assert wait_for(lambda: len(got['odom']) >= 5 and got['rgb'] and got['goal'], 10.0)
         start = odometry_to_pose2d(got['odom'][-1])
-        listener.drive(0.3, 0.0, 1.5)  # 3 s of sim time at 2x
+        listener.drive(0.3, 0.0, 1.5, until=lambda: bridge.sim_time_ns > 2_000_000_000)
         assert wait_for(lambda: len(got['status']) >= 2, 5.0)
         end = odometry_to_pose2d(got['odom'][-1])
 
@@ -170,7 +172,10 @@ def test_stale_cmd_vel_stops_the_robot():
         assert wait_for(lambda: listener.got['odom'], 10.0)
         listener.drive(0.3, 0.0, 0.5)
         assert bridge.rig.command[0] > 0.0
-        time.sleep(1.5)  # 3 s of sim time (at 2x) without cmd_vel > the 0.3 s timeout
+        silent_from_ns = bridge.sim_time_ns
+        # wait on sim time, not wall time: a loaded CPU runs the bridge slower than 2x
+        assert wait_for(lambda: bridge.sim_time_ns > silent_from_ns + 1.0e9, 20.0)
+        # 1 s of sim time without cmd_vel > the 0.3 s timeout
         assert bridge.rig.command == (0.0, 0.0)
         assert bridge.rig.sim.v == 0.0
 
@@ -200,8 +205,11 @@ def test_twist_stamped_cmd_vel_when_the_parameter_says_so():
     ):
         pub = listener.cmd_pub
         assert wait_for(lambda: pub.get_subscription_count() >= 1, 5.0)
-        end = time.monotonic() + 0.6
-        while time.monotonic() < end:
+        # publish until the bridge has taken several (discovery and a loaded CPU vary)
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and (
+            bridge.cmd_count <= 5 or bridge.rig.sim.w != pytest.approx(0.5)
+        ):
             msg = TwistStamped()
             msg.header.frame_id = 'base_link'
             msg.twist.angular.z = 0.5
