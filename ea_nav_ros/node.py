@@ -79,9 +79,9 @@ BASE_FRAMES = ('base_link', 'base_footprint')
 DIAGNOSTIC_NAME = 'ea_nav: policy'
 MALFORMED_LOG_PERIOD_S = 2.0  # per topic, so a burst of bad messages cannot flood the log
 _LATENCY_WINDOW = 200  # ticks kept for the diagnostics' latency percentiles
-# Callbacks read the clock before they take the state lock, so two of them can arrive in the
-# opposite order by microseconds; only a larger step back is a real jump (a bag loop, a sim reset).
-TIME_JUMP_MIN_S = 0.05
+# Callbacks read the clock under the state lock, so the readings they compare are ordered; a
+# step back larger than this is a real jump (a bag loop, a simulator reset), not clock jitter.
+TIME_JUMP_MIN_S = 0.001
 
 
 class StartupError(RuntimeError):
@@ -389,8 +389,8 @@ class EANavNode(Node):
             self._malformed(topic, exc)
             return
         frame = Frame(stamp, time.monotonic_ns(), data)
-        now_ns = self.get_clock().now().nanoseconds
         with self._lock:
+            now_ns = self.get_clock().now().nanoseconds  # read under the lock: see TIME_JUMP_MIN_S
             self._note_time_locked(now_ns)
             add(frame)  # the pairer itself never lets an older frame replace a newer pair
             if self._in_order_locked(topic, stamp):
@@ -435,8 +435,8 @@ class EANavNode(Node):
         except Exception as exc:
             self._malformed(topic, exc)
             return
-        now_ns = self.get_clock().now().nanoseconds
         with self._lock:
+            now_ns = self.get_clock().now().nanoseconds  # read under the lock: see TIME_JUMP_MIN_S
             self._note_time_locked(now_ns)
             if not self._in_order_locked(topic, stamp):
                 topic.received += 1  # overtaken by a newer message in another thread: drop
@@ -589,8 +589,8 @@ class EANavNode(Node):
 
     def _control_tick(self) -> None:
         wall_start = time.perf_counter()
-        now_ns = self.get_clock().now().nanoseconds
         with self._lock:
+            now_ns = self.get_clock().now().nanoseconds  # read under the lock: see TIME_JUMP_MIN_S
             self._note_time_locked(now_ns)
             settings = self._settings
             reasons = self._stale_reasons_locked(now_ns, settings)

@@ -188,31 +188,31 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
     }
 
 
+def embodiment_descriptors(
+    body: Embodiment, read_only: bool = False
+) -> dict[str, tuple[float, ParameterDescriptor]]:
+    """The four ``embodiment.*`` parameters with ``body`` as their defaults (the node's, and the
+    sim bridge's, which makes them read-only)."""
+
+    def entry(value: float, what: str, low: float = 0.01):
+        return value, _double(f'{what}; default from robot.', low, 10.0, read_only=read_only)
+
+    return {
+        'embodiment.length': entry(body.length, 'Body length along the heading [m]'),
+        'embodiment.width': entry(body.width, 'Body width across the heading [m]'),
+        'embodiment.height': entry(body.height, 'Body height above the ground [m]'),
+        'embodiment.max_traversable_height': entry(
+            body.max_traversable_height,
+            'P_max: tallest obstacle the body drives over [m], below embodiment.height',
+            low=0.0,
+        ),
+    }
+
+
 def _profile_descriptors(profile_name: str) -> dict[str, tuple[Any, ParameterDescriptor]]:
     profile = robot_profile(profile_name)
-    body = profile.embodiment
     return {
-        'embodiment.length': (
-            body.length,
-            _double('Body length along the heading [m]; default from robot.', 0.01, 10.0),
-        ),
-        'embodiment.width': (
-            body.width,
-            _double('Body width across the heading [m]; default from robot.', 0.01, 10.0),
-        ),
-        'embodiment.height': (
-            body.height,
-            _double('Body height above the ground [m]; default from robot.', 0.01, 10.0),
-        ),
-        'embodiment.max_traversable_height': (
-            body.max_traversable_height,
-            _double(
-                'P_max: tallest obstacle the body drives over [m], below embodiment.height; '
-                'default from robot.',
-                0.0,
-                10.0,
-            ),
-        ),
+        **embodiment_descriptors(profile.embodiment),
         'max_linear_speed': (
             profile.max_linear_speed,
             _double('Largest |v| published [m/s]; default from robot.', 0.01, 10.0),

@@ -66,6 +66,7 @@ from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
 from ea_nav_core.sim import WORLD_KINDS
 from ea_nav_ros import sim_rig
 from ea_nav_ros.events import QUIET_PUB, QUIET_SUB
+from ea_nav_ros.params import embodiment_descriptors
 from ea_nav_ros.sim_rig import RigConfig, SimRig, goal_message, sensor_messages
 
 __all__ = ['NODE_NAME', 'SimBridge', 'main']
@@ -111,22 +112,7 @@ def _parameters(robot: str) -> dict:
             1.0,
             _double('Multiplies embodiment length and width (Body+ 1.5, Body++ 2.0).', 0.1, 5.0),
         ),
-        'embodiment.length': (
-            body.length,
-            _double('Body length [m]; default from robot.', 0.01, 10.0),
-        ),
-        'embodiment.width': (
-            body.width,
-            _double('Body width [m]; default from robot.', 0.01, 10.0),
-        ),
-        'embodiment.height': (
-            body.height,
-            _double('Body height [m]; default from robot.', 0.01, 10.0),
-        ),
-        'embodiment.max_traversable_height': (
-            body.max_traversable_height,
-            _double('P_max [m], below embodiment.height; default from robot.', 0.0, 10.0),
-        ),
+        **embodiment_descriptors(body, read_only=True),
         'image_width': (64, _int('Camera image width [px].', 8, 1280)),
         'image_height': (64, _int('Camera image height [px].', 8, 960)),
         'hfov_deg': (
