@@ -170,13 +170,18 @@ def main() -> None:
                 (med, p90), plans = run_ticks(fast, frames, thr)
                 row(f'paper  bf16 cache {case}', med, p90)
             wp = max(
-                np.abs(a.raw_waypoints - b.raw_waypoints).max() for a, b in zip(ref_plans, plans)
+                np.abs(a.raw_waypoints - b.raw_waypoints).max()
+                for a, b in zip(ref_plans, plans, strict=True)
             )
             dist = max(
-                np.abs(a.raw_distances - b.raw_distances).max() for a, b in zip(ref_plans, plans)
+                np.abs(a.raw_distances - b.raw_distances).max()
+                for a, b in zip(ref_plans, plans, strict=True)
             )
             same_bin = np.mean(
-                [a.correction_deg == b.correction_deg for a, b in zip(ref_plans, plans)]
+                [
+                    a.correction_deg == b.correction_deg
+                    for a, b in zip(ref_plans, plans, strict=True)
+                ]
             )
             verdict = (
                 'within' if wp < BF16_WAYPOINT_TOL_M and dist < BF16_DISTANCE_TOL_M else 'OUTSIDE'

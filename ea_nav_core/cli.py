@@ -5,6 +5,7 @@
     torchrun --nproc_per_node 2 -m ea_nav_core.cli train ...   # DDP, gloo on CPU
     ea-nav calibrate --checkpoint runs/finetune/model.safetensors --data data/val
     ea-nav eval --checkpoint runs/finetune/model.safetensors --out reports
+    ea-nav rebuild --out-dir runs/rebuild   # the shipped checkpoint, end to end, resumable
 
 ``ea-nav train`` has one flag per field of ``ea_nav_core.train.config.TrainConfig``
 (``--out-dir``, ``--steps``, ``--no-augment``, ...); ``ea-nav eval`` one per field of
@@ -81,6 +82,15 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rebuild(args: argparse.Namespace) -> int:
+    from ea_nav_core.train.rebuild import RebuildConfig, rebuild
+
+    names = {f.name for f in dataclasses.fields(RebuildConfig)}
+    final = rebuild(RebuildConfig(**{k: v for k, v in vars(args).items() if k in names}))
+    print(f'[ea-nav rebuild] {final}')
+    return 0
+
+
 def _eval(args: argparse.Namespace) -> int:
     from ea_nav_core.evaluate.config import EvalConfig
     from ea_nav_core.evaluate.run import run_evaluation
@@ -124,6 +134,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from ea_nav_core.evaluate.config import EvalConfig
     from ea_nav_core.train.config import TrainConfig
+    from ea_nav_core.train.rebuild import RebuildConfig
 
     parser = argparse.ArgumentParser(prog='ea-nav', description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
@@ -154,6 +165,12 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser('train', help='stage 1 (pretrain) or stage 2 (finetune)')
     _add_dataclass_flags(tr, TrainConfig)
     tr.set_defaults(func=_train)
+
+    rb = sub.add_parser(
+        'rebuild', help='the shipped checkpoint end to end: data, stage 1, DAgger, stage 2, tau'
+    )
+    _add_dataclass_flags(rb, RebuildConfig)
+    rb.set_defaults(func=_rebuild)
 
     ev = sub.add_parser('eval', help="the paper's five experiments -> Markdown + PNG")
     _add_dataclass_flags(ev, EvalConfig)

@@ -35,8 +35,9 @@ def rotate_trajectory(waypoints, angle_deg: float, origin=None) -> np.ndarray:
     """Rotate the whole trajectory about w0 by ``angle_deg`` (CCW positive).
 
     ``waypoints``: (H, 2) or (..., H, 2) in metres. By default w0 is the trajectory's first point
-    (DESIGN.md). The policy's plans hold w1..wH in the base frame with the robot at the origin,
-    so it passes ``origin=(0, 0)``: the robot is w0. Returns a new float64 array.
+    (docs/DESIGN.md, "Correction bins"). The policy's plans hold w1..wH in the base frame with
+    the robot at the origin, so it passes ``origin=(0, 0)``: the robot is w0. Returns a new
+    float64 array.
     """
     w = np.asarray(waypoints, dtype=np.float64)
     if w.ndim < 2 or w.shape[-1] != 2:

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ea_nav_core.embodiment import Embodiment
+from ea_nav_core.frames import wrap_angle
 from ea_nav_core.ground import fit_ground_ransac, ground_height, height_above_ground
 from ea_nav_core.occupancy import OccupancyGrid, clearance_field, dedupe_points
 from ea_nav_core.pointcloud import (
@@ -144,10 +145,6 @@ def default_max_step_m(embodiment: Embodiment) -> float:
     return min(0.5 * min(embodiment.length, embodiment.width), 0.1)
 
 
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def _key_poses(path: np.ndarray, start_pose) -> tuple[np.ndarray, np.ndarray]:
     """Key poses (B, K, 3) of a batch of paths and the waypoint index each key pose closes.
 
@@ -224,7 +221,7 @@ def densify_path(
     key, key_tags = _key_poses(p, start_pose)
     B, K = key.shape[:2]
     delta = np.diff(key, axis=1)  # (B, K - 1, 3)
-    delta[..., 2] = _wrap(delta[..., 2])
+    delta[..., 2] = wrap_angle(delta[..., 2])
     need = np.maximum(
         np.hypot(delta[..., 0], delta[..., 1]) / max_step_m,
         np.abs(delta[..., 2]) / max_yaw_step_rad,
@@ -244,7 +241,7 @@ def densify_path(
     dense = np.repeat(key[last][:, None, :], N, axis=1)  # padding: the final pose
     dense[:, 0] = key[:, 0]
     dense[b_of, col] = key[b_of, j_of] + t[:, None] * delta[b_of, j_of]
-    dense[..., 2] = _wrap(dense[..., 2])
+    dense[..., 2] = wrap_angle(dense[..., 2])
     tags = np.full((B, N), key_tags[-1], dtype=np.int64)
     tags[:, 0] = key_tags[0]
     tags[b_of, col] = key_tags[j_of + 1]

@@ -4,6 +4,8 @@
 - Risk-Aware Correction: CSR, MDA, IoU_bin (:func:`correction_metrics`) and the random
   correction baseline of Table 3 (:func:`random_correction_baseline`).
 - Navigation: SR, CR, SPL (:func:`navigation_metrics`).
+- Uncertainty of a rate: the Wilson score interval (:func:`wilson_interval`) and Newcombe's
+  interval for the difference of two rates built from it (:func:`rate_difference_interval`).
 
 Fractions are in [0, 1] (the paper prints percent). A fraction whose denominator is empty
 (no truly high-risk sample for TPR, no episode for SR, ...) is NaN, never an exception.
@@ -17,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
 from ea_nav_core.correction import BINS_DEG
 
 __all__ = [
@@ -25,6 +28,8 @@ __all__ = [
     'navigation_metrics',
     'perception_metrics',
     'random_correction_baseline',
+    'rate_difference_interval',
+    'wilson_interval',
 ]
 
 
@@ -45,7 +50,7 @@ def _distances(values, name: str) -> np.ndarray:
     return a
 
 
-def perception_metrics(pred_min, true_min, delta: float = 0.5) -> dict:
+def perception_metrics(pred_min, true_min, delta: float = DEFAULT_RISK_THRESHOLD_M) -> dict:
     """TPR, TPR_star, FAR and MAE of predicted against true minimum distances (metres).
 
     ``pred_min``, ``true_min``: (N,) minimum obstacle distance of each trajectory, or (N, H)
@@ -214,3 +219,47 @@ def navigation_metrics(episodes: Iterable) -> dict:
         s[i], c[i] = success, collided
         spl[i] = success * ell / max(p, ell)
     return {'SR': float(s.mean()), 'CR': float(c.mean()), 'SPL': float(spl.mean())}
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (lo, hi) of a binomial rate ``successes`` / ``n``; z = 1.96: 95 %.
+
+    With p = k / n: centre (p + z^2 / 2n) / (1 + z^2 / n), half-width
+    z * sqrt(p (1 - p) / n + z^2 / 4n^2) / (1 + z^2 / n). Unlike p +- z sqrt(p (1 - p) / n) it
+    stays inside [0, 1] and does not collapse to a point at 0 / n or n / n (0 / 10 gives
+    [0, 0.278]). (nan, nan) when ``n`` is 0.
+    """
+    k, n = int(successes), int(n)
+    if n < 0 or not 0 <= k <= max(n, 0):
+        raise ValueError(f'need 0 <= successes <= n, got {successes} of {n}')
+    if not (math.isfinite(z) and z > 0):
+        raise ValueError(f'z must be finite and > 0, got {z!r}')
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2.0 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def rate_difference_interval(
+    k1: int, n1: int, k2: int, n2: int, z: float = 1.96
+) -> tuple[float, float, float]:
+    """(d, lo, hi) for d = k1 / n1 - k2 / n2, Newcombe's hybrid score interval (his method 10).
+
+    From the two Wilson intervals (l_i, u_i): lo = d - sqrt((p1 - l1)^2 + (u2 - p2)^2), hi =
+    d + sqrt((u1 - p1)^2 + (p2 - l2)^2). It treats the two rates as independent; for rates on
+    the same worlds that are positively correlated it is conservative (wider than needed).
+    (nan, nan, nan) when either n is 0.
+    """
+    if int(n1) == 0 or int(n2) == 0:
+        return math.nan, math.nan, math.nan
+    p1, p2 = int(k1) / int(n1), int(k2) / int(n2)
+    l1, u1 = wilson_interval(k1, n1, z)
+    l2, u2 = wilson_interval(k2, n2, z)
+    d = p1 - p2
+    lo = d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2)
+    hi = d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2)
+    return d, lo, hi

@@ -12,6 +12,9 @@ One ``Policy.step`` (a control tick):
    origin=(0, 0))``) and Spatial Perception re-checks the rotated plan (``distances``; the raw
    ones stay in ``raw_distances``). No feasible bin (no p > tau): no forward motion, but a
    turn in place (see "Stop turn" below); ``stopped`` is set, all waypoints are at the origin.
+   ``correction_mode='stop_only'`` (an ablation; the default ``'full'`` is the above): the
+   correction head never rotates the plan; every risky plan is a stop turn (its side still
+   from p_corr, as below), and ``correction_deg`` is always None.
 4. (v, w) of the final plan come from ``kinematics.waypoints_to_actions``: the unicycle that
    starts at the robot (yaw 0) and passes exactly through every rotated waypoint. For a
    rotation by a the first arc ends at heading 2 * (alpha_1 + a), so the first command turns by
@@ -52,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from .control import DEFAULT_RISK_THRESHOLD_M
 from .correction import BINS_DEG, decode_correction, rotate_trajectory
 from .embodiment import Embodiment
 from .model import EANav
@@ -59,9 +63,10 @@ from .model.checkpoint import CheckpointError, load_checkpoint, read_metadata
 from .model.kinematics import waypoints_to_actions
 from .model.preprocess import preprocess_depth, preprocess_rgb
 
-__all__ = ['Policy', 'Plan', 'CheckpointError', 'stop_turn_side']
+__all__ = ['Policy', 'Plan', 'CheckpointError', 'stop_turn_side', 'resolve_correction_threshold']
 
 PRECISIONS = ('fp32', 'bf16')
+CORRECTION_MODES = ('full', 'stop_only')  # step(correction_mode=...): see the module docstring
 DEFAULT_CORRECTION_THRESHOLD = 0.5  # tau when neither the caller nor the checkpoint sets one
 CORRECTION_THRESHOLD_KEY = 'correction_threshold'  # checkpoint metadata key of calibrated tau
 DEFAULT_STOP_TURN_FRACTION = 0.5  # stop turn rate as a fraction of max_angular_speed
@@ -95,6 +100,29 @@ class _Frame:
     stamp_s: float
     feats: torch.Tensor | None  # (n_f, C_enc) cached encoding
     image: torch.Tensor | None  # (3, S, S) preprocessed, kept only without the cache
+
+
+def resolve_correction_threshold(checkpoint=None, explicit: float | None = None) -> float:
+    """The tau in force, the one rule everything uses (policy, node, evaluation): ``explicit``
+    when given, else the calibrated value in the checkpoint's metadata (key
+    ``CORRECTION_THRESHOLD_KEY``, written by ``ea-nav calibrate``), else
+    ``DEFAULT_CORRECTION_THRESHOLD``. Raises ``CheckpointError`` when the metadata holds
+    something that is not a number in [0, 1], ``ValueError`` for a non-finite ``explicit``."""
+    if explicit is not None:
+        return _check_tau(explicit, 'correction_threshold')
+    value = read_metadata(checkpoint).get(CORRECTION_THRESHOLD_KEY) if checkpoint else None
+    if value is None:
+        return DEFAULT_CORRECTION_THRESHOLD
+    try:
+        tau = float(value)
+    except ValueError:
+        tau = math.nan
+    if not 0.0 <= tau <= 1.0:
+        raise CheckpointError(
+            f'checkpoint {str(checkpoint)!r}: metadata {CORRECTION_THRESHOLD_KEY!r} must be a '
+            f'number in [0, 1], got {value!r}; recalibrate with `ea-nav calibrate`'
+        )
+    return tau
 
 
 def _check_tau(value, name: str) -> float:
@@ -170,16 +198,9 @@ class Policy:
         """Policy from a ``.safetensors`` checkpoint; raises ``CheckpointError``. The default
         tau is the checkpoint's ``correction_threshold`` metadata when it holds one."""
         model = load_checkpoint(path, device=device)
-        if kwargs.get('correction_threshold') is None:
-            value = read_metadata(path).get(CORRECTION_THRESHOLD_KEY)
-            if value is not None:
-                try:
-                    kwargs['correction_threshold'] = float(value)
-                except ValueError as exc:
-                    raise CheckpointError(
-                        f'checkpoint {str(path)!r}: metadata {CORRECTION_THRESHOLD_KEY!r} is '
-                        f'not a number: {value!r}'
-                    ) from exc
+        kwargs['correction_threshold'] = resolve_correction_threshold(
+            path, kwargs.get('correction_threshold')
+        )
         return cls(model, device=device, **kwargs)
 
     def reset(self) -> None:
@@ -232,12 +253,13 @@ class Policy:
         stamp_s: float,
         *,
         use_correction: bool = True,
-        risk_threshold: float = 0.5,
+        risk_threshold: float = DEFAULT_RISK_THRESHOLD_M,
         correction_threshold: float | None = None,
         max_linear_speed: float | None = None,
         max_angular_speed: float | None = None,
         stop_turn_rate_rad_s: float | None = None,
         stop_clear_margin_m: float = DEFAULT_STOP_CLEAR_MARGIN_M,
+        correction_mode: str = 'full',
     ) -> Plan:
         """Plan from the current RGB (h, w, 3) uint8, depth (h, w) m (NaN invalid), goal (2,) m
         in the base frame, the robot's embodiment and the frames' sensor stamp (s).
@@ -245,7 +267,9 @@ class Policy:
         ``correction_threshold`` None: the policy's (checkpoint's) tau. ``stop_turn_rate_rad_s``
         (>= 0) None: ``DEFAULT_STOP_TURN_FRACTION`` x ``max_angular_speed``, or
         ``DEFAULT_STOP_TURN_RATE_RAD_S`` without a limit; ``stop_clear_margin_m`` (>= 0): the
-        extra clearance that ends a stop turn (module docstring, "Stop turn")."""
+        extra clearance that ends a stop turn (module docstring, "Stop turn").
+        ``correction_mode`` (used only when ``use_correction``): ``'full'`` rotates a risky plan
+        by the decoded bin; ``'stop_only'`` never rotates it, every risky plan is a stop turn."""
         t0 = time.perf_counter()
         if not isinstance(embodiment, Embodiment):
             raise TypeError(
@@ -259,6 +283,10 @@ class Policy:
         if not math.isfinite(stamp_s):
             raise ValueError(f'stamp_s must be finite seconds, got {stamp_s!r}')
         _check_tau(risk_threshold, 'risk_threshold')
+        if correction_mode not in CORRECTION_MODES:
+            raise ValueError(
+                f'correction_mode must be one of {CORRECTION_MODES}, got {correction_mode!r}'
+            )
         tau = (
             self.correction_threshold
             if correction_threshold is None
@@ -311,7 +339,7 @@ class Policy:
                     out['context'], out['z_dist'], out['waypoints']
                 )
                 feas = torch.sigmoid(logits)[0].double().cpu().numpy()
-                angle = decode_correction(feas, tau)
+                angle = decode_correction(feas, tau) if correction_mode == 'full' else None
                 if angle is None:
                     stopped = True
                     if self._stop_side == 0:

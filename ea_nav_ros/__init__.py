@@ -1,4 +1,31 @@
 """ea_nav's ROS 2 layer: the rclpy node, the simulator bridge, bag replay and CDR conversion.
 
-Importing this package does not import rclpy; its modules do.
+Importing this package does not import rclpy; its modules do. One module per role:
+
+The navigation node (``ea_nav_node``)
+    ``node``          ``EANavNode``: wiring, callbacks, the control tick, ``main``
+    ``params``        parameter declarations, descriptors, run-time validation
+    ``startup``       loading the policy from the checkpoint (``StartupError``)
+    ``inputs``        what arrived when, malformed messages, clock jumps
+    ``sync``          RGB/depth pairing by header stamps
+    ``goal``          the goal in odom, re-expressed in the base frame
+    ``decision``      the tick's command from ``ea_nav_core.control``
+    ``outputs``       cmd_vel, ~/plan, ~/markers, /diagnostics (``msg_adapters.builders``)
+    ``watchdog``      the tick deadline
+The simulated robot (``ea_nav_sim_bridge``)
+    ``sim_bridge``    the bridge node; ``sim_bridge_params`` its parameters
+    ``sim_rig``       one simulated robot on an exact sensor schedule (no rclpy)
+Recordings and tools
+    ``replay``        ``ea-nav-replay``: a bag through the node, outputs to a bag, goldens
+    ``recorder``      simulated episodes as bags
+    ``demo``          ``ea-nav-demo``: bridge + node over DDS, a small and a large body;
+                      ``demo_plot`` its top-down figure
+    ``cdr``           rclpy <-> rosbags messages through CDR bytes
+Shared plumbing
+    ``qos``           QoS profiles and quiet (handler-free) publisher/subscription arguments
+    ``sim_time``      use_sim_time without rclpy's busy /clock subscription
+    ``spinning``      spinning, stopping timers, shutting executors down, waiting
+
+Topic, frame and node names come from ``msg_adapters.topics``; frame maths from
+``ea_nav_core.frames``.
 """

@@ -1,6 +1,7 @@
 """ea-nav-demo: the sim bridge and the ea_nav node drive a small and a large body through ``gap``.
 
-``ea-nav-demo --out out/demo [--seed 0] [--robot turtlebot4] [--small 1.0] [--large 2.0]``
+``ea-nav-demo --out out/demo [--seed 0 | --seeds 0-9] [--robot turtlebot4] [--small 1.0]
+[--large 2.0]``
 
 For each body (the robot's footprint scaled by ``--small`` and ``--large``; height, P_max,
 limits and camera unchanged) one ROS 2 context holds three nodes on one executor, talking over
@@ -9,10 +10,16 @@ each control tick's cmd_vel, so a slow CPU slows the episode instead of changing
 (the navigation node on the shipped checkpoint, ``use_sim_time``) and a monitor that records
 every topic and reads ``/ea_nav/plan``, ``/ea_nav/markers`` and the bridge's ``~/status``.
 
-Writes under OUT: ``routes.png`` (top-down: obstacles, both driven routes, the expert's route
-for each body dashed, predicted risky waypoints of the plans, collisions, SR/CR in the title),
-``run_<label>/`` (rosbag2 MCAP of each run: the bridge's topics, cmd_vel, the node's plan,
-markers and diagnostics, the bridge status) and ``summary.json``; prints SR / CR / SPL.
+One seed (``--seed``, default 0) writes under OUT: ``routes.png`` (top-down: obstacles, both
+driven routes, the expert's route for each body dashed, predicted risky waypoints of the plans,
+collisions, SR/CR in the title), ``run_<label>/`` (rosbag2 MCAP of each run: the bridge's
+topics, cmd_vel, the node's plan, markers and diagnostics, the bridge status) and
+``summary.json``; prints SR / CR / SPL.
+
+Several seeds (``--seeds 0-9``, ``--seeds 0 1 2``, ``--seeds 0-4 7``) write the same for each
+seed under ``OUT/seed_<n>/`` and then print, per body and for both together, route match (the
+driven route region is the expert's for that body), SR and CR with counts (``SR 7/10``) and
+SPL; ``OUT/summary.json`` holds these and one line per episode.
 
 Risky waypoints: the node colours each plan waypoint by its predicted clearance d (red 1,
 green 2d / (2 delta) below the risk threshold delta); a waypoint whose green channel is below 1
@@ -25,6 +32,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import threading
 import time
@@ -38,36 +46,38 @@ from rclpy.context import Context
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 
 from ea_nav_core.checkpoints import default_checkpoint_path
+from ea_nav_core.frames import base_to_odom
 from ea_nav_core.metrics import navigation_metrics
 from ea_nav_core.sim import Expert, make_world, route_taken
 from ea_nav_ros.cdr import rclpy_message_class
-from ea_nav_ros.events import QUIET_SUB
-from ea_nav_ros.sim_bridge import NODE_NAME as BRIDGE_NAME
+from ea_nav_ros.demo_plot import plot_routes
+from ea_nav_ros.params import embodiment_parameters
+from ea_nav_ros.qos import LATCHED, QUIET_SUB
 from ea_nav_ros.sim_bridge import SimBridge
-from ea_nav_ros.sim_rig import robot_with_body
-from msg_adapters import odometry_to_pose2d
-from msg_adapters.bags import BagWriter
+from ea_nav_ros.sim_rig import DEFAULT_RIG, episode_metadata, robot_with_body
+from ea_nav_ros.startup import checkpoint_is_untrained
+from msg_adapters import odometry_to_pose2d, stamp_to_ns, topics
+from msg_adapters.bags import BAG_EPOCH_NS, BagWriter
+from msg_adapters.stamps import NS_PER_S
 
-__all__ = ['BodyRun', 'run_body', 'plot_routes', 'main']
+__all__ = ['BodyRun', 'main', 'parse_seeds', 'plot_routes', 'run_body', 'seed_totals']
 
-EPOCH_NS = 1_750_000_000_000_000_000  # bag log time = this + sim time
-_NS = 1_000_000_000
-# topic -> (msgtype, QoS) recorded by the monitor; all relative names resolve to '/<name>'
+# topic -> (owning node, QoS) of what the monitor records, under topics.bag_name
 _RECORDED = {
-    'camera/color/image_raw': ('sensor_msgs/msg/Image', 'sensor'),
-    'camera/depth/image_rect_raw': ('sensor_msgs/msg/Image', 'sensor'),
-    'camera/color/camera_info': ('sensor_msgs/msg/CameraInfo', 'sensor'),
-    'odom': ('nav_msgs/msg/Odometry', 'sensor'),
-    'goal_pose': ('geometry_msgs/msg/PoseStamped', 'latched'),
-    'cmd_vel': ('geometry_msgs/msg/Twist', 'default'),
-    'ea_nav/plan': ('nav_msgs/msg/Path', 'default'),
-    'ea_nav/markers': ('visualization_msgs/msg/MarkerArray', 'default'),
-    'diagnostics': ('diagnostic_msgs/msg/DiagnosticArray', 'default'),
-    f'{BRIDGE_NAME}/status': ('std_msgs/msg/String', 'default'),
+    topics.TOPIC_RGB: (topics.NODE_NAME, 'sensor'),
+    topics.TOPIC_DEPTH: (topics.NODE_NAME, 'sensor'),
+    topics.TOPIC_CAMERA_INFO: (topics.NODE_NAME, 'sensor'),
+    topics.TOPIC_ODOM: (topics.NODE_NAME, 'sensor'),
+    topics.TOPIC_GOAL: (topics.NODE_NAME, 'latched'),
+    topics.TOPIC_CMD_VEL: (topics.NODE_NAME, 'default'),
+    topics.TOPIC_PLAN: (topics.NODE_NAME, 'default'),
+    topics.TOPIC_MARKERS: (topics.NODE_NAME, 'default'),
+    topics.TOPIC_DIAGNOSTICS: (topics.NODE_NAME, 'default'),
+    topics.TOPIC_SIM_STATUS: (topics.SIM_BRIDGE_NODE_NAME, 'default'),
 }
 
 
@@ -112,39 +122,36 @@ class _Monitor:
         self.plans = 0
         self.risky_plans = 0
         self.states: dict[str, int] = {}
-        latched = QoSProfile(
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
-        qos = {'sensor': qos_profile_sensor_data, 'latched': latched, 'default': 50}
-        for topic, (msgtype, kind) in _RECORDED.items():
+        qos = {'sensor': qos_profile_sensor_data, 'latched': LATCHED, 'default': 50}
+        decoders = {
+            topics.TOPIC_ODOM: self._on_odom,
+            topics.TOPIC_MARKERS: self._on_markers,
+            topics.TOPIC_DIAGNOSTICS: self._on_diagnostics,
+        }
+        for topic, (owner, kind) in _RECORDED.items():
+            msgtype = topics.MESSAGE_TYPES[topic]
             cls = rclpy_message_class(msgtype)
             self.node.create_subscription(
                 cls,
-                f'/{topic}',
-                self._recorder(topic, msgtype, cls),
+                topics.resolved(topic, owner),
+                self._recorder(topics.bag_name(topic, owner), msgtype, cls, decoders.get(topic)),
                 qos[kind],
                 raw=True,
                 **QUIET_SUB,
             )
 
-    def _recorder(self, topic: str, msgtype: str, cls):
+    def _recorder(self, name: str, msgtype: str, cls, decode):
         def callback(data: bytes) -> None:
             now = self.bridge.sim_time_ns
             with self._lock:
-                self.recorded.append((now, len(self.recorded), topic, msgtype, bytes(data)))
-            if topic == 'odom':
-                self._on_odom(deserialize_message(data, cls))
-            elif topic == 'ea_nav/markers':
-                self._on_markers(deserialize_message(data, cls))
-            elif topic == 'diagnostics':
-                self._on_diagnostics(deserialize_message(data, cls))
+                self.recorded.append((now, len(self.recorded), name, msgtype, bytes(data)))
+            if decode is not None:
+                decode(deserialize_message(data, cls))
 
         return callback
 
     def _on_odom(self, msg) -> None:
-        stamp = msg.header.stamp.sec * _NS + msg.header.stamp.nanosec
+        stamp = stamp_to_ns(msg.header.stamp)
         pose = tuple(float(v) for v in odometry_to_pose2d(msg))
         with self._lock:
             if not self.odom or stamp > self.odom[-1][0]:
@@ -157,27 +164,27 @@ class _Monitor:
             return self.odom[i][1] if i >= 0 else None
 
     def _on_markers(self, msg) -> None:
-        spheres = [m for m in msg.markers if m.ns == 'ea_nav_plan']
+        spheres = [m for m in msg.markers if m.ns == topics.PLAN_MARKER_NS]
         if not spheres:
             return
         marker = spheres[0]
-        stamp = marker.header.stamp.sec * _NS + marker.header.stamp.nanosec
-        pose = self.pose_at(stamp)
-        risky = [p for p, c in zip(marker.points, marker.colors) if c.g < 1.0 - 1e-6]
+        pose = self.pose_at(stamp_to_ns(marker.header.stamp))
+        risky = [
+            (p.x, p.y)
+            for p, c in zip(marker.points, marker.colors, strict=True)
+            if c.g < 1.0 - 1e-6
+        ]
         with self._lock:
             self.plans += 1
             self.risky_plans += bool(risky)
         if pose is None or not risky:
             return
-        x, y, yaw = pose
-        c, s = math.cos(yaw), math.sin(yaw)
         with self._lock:
-            for p in risky:
-                self.risky_points.append((x + c * p.x - s * p.y, y + s * p.x + c * p.y))
+            self.risky_points += [tuple(p) for p in base_to_odom(risky, pose).tolist()]
 
     def _on_diagnostics(self, msg) -> None:
         for status in msg.status:
-            if status.name != 'ea_nav: policy':
+            if status.name != topics.DIAGNOSTIC_NAME:
                 continue
             state = next((kv.value for kv in status.values if kv.key == 'state'), 'unknown')
             with self._lock:
@@ -187,17 +194,100 @@ class _Monitor:
 def _write_bag(path: Path, recorded, custom: dict[str, str]) -> dict[str, int]:
     with BagWriter(path, custom_data=custom) as writer:
         for stamp_ns, _, topic, msgtype, data in sorted(recorded):
-            writer.write_raw(topic, msgtype, EPOCH_NS + stamp_ns, data)
+            writer.write_raw(
+                topic, msgtype, BAG_EPOCH_NS + stamp_ns, data
+            )  # log time: epoch + sim
         return dict(writer.message_counts)
+
+
+class _Session:
+    """One ROS 2 context whose nodes spin on one MultiThreadedExecutor in a thread."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.nodes: list[Node] = []
+        self._spinner: threading.Thread | None = None
+
+    def add(self, node: Node) -> Node:
+        self.nodes.append(node)
+        return node
+
+    def spin(self) -> None:
+        for node in self.nodes:
+            self.executor.add_node(node)
+        self._spinner = threading.Thread(target=self.executor.spin, daemon=True)
+        self._spinner.start()
+
+    def close(self) -> None:
+        nodes = self.nodes[::-1]
+        for node in nodes:
+            self.executor.remove_node(node)  # no callback may start on a node being destroyed
+        time.sleep(0.1)
+        self.executor.shutdown(timeout_sec=2.0)
+        if self._spinner is not None:
+            self._spinner.join(timeout=2.0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _new_run(label: str, world, profile) -> BodyRun:
+    """The run record with the expert's route for this body (straight line if it has none)."""
+    body = profile.embodiment
+    run = BodyRun(label, [round(float(v), 4) for v in body.as_vector()])
+    expert = Expert(world, profile)
+    if expert.path is not None:
+        run.expert_path = expert.path.tolist()
+        run.shortest_path_m = float(np.linalg.norm(np.diff(expert.path, axis=0), axis=1).sum())
+        run.expert_route = route_taken(world, expert.path)
+    else:
+        run.shortest_path_m = float(math.dist(world.start[:2], world.goal))
+    return run
+
+
+def _body_parameters(body) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in embodiment_parameters(body).items()]
+
+
+def _wait_for_episode_end(rig, wall_start: float, max_sim_s: float, max_wall_s: float) -> None:
+    """Return at the sim time limit, at the wall time limit or 0.5 s of sim time after arrival."""
+    after_arrival_ns = int(0.5 * NS_PER_S)
+    while time.monotonic() - wall_start < max_wall_s:
+        time.sleep(0.05)
+        if rig.now_ns >= max_sim_s * NS_PER_S:
+            return
+        if rig.arrival_ns is not None and rig.now_ns >= rig.arrival_ns + after_arrival_ns:
+            return
+
+
+def _record_outcome(run: BodyRun, rig, nav) -> None:
+    run.sim_time_s = rig.now_ns / NS_PER_S
+    run.success = rig.arrival_ns is not None
+    run.arrival_time_s = None if rig.arrival_ns is None else rig.arrival_ns / NS_PER_S
+    run.collisions = rig.collision_events
+    run.collided = rig.collision_events > 0
+    run.collision_points = [list(p) for p in rig.collision_points]
+    run.path_length_m = rig.path_length_m
+    run.ticks = nav.tick_count
+
+
+def _record_monitor(run: BodyRun, monitor: _Monitor, world) -> None:
+    run.trajectory = [[p[0], p[1]] for _, p in monitor.odom]
+    run.route = route_taken(world, np.array(run.trajectory)) if run.trajectory else None
+    run.plans, run.risky_plans = monitor.plans, monitor.risky_plans
+    run.states = dict(monitor.states)
+    run.risky_points = [list(p) for p in monitor.risky_points]
 
 
 def run_body(
     label: str,
     out_dir: Path,
     *,
-    world_kind: str = 'gap',
+    world_kind: str = DEFAULT_RIG.world,
     seed: int = 0,
-    robot: str = 'turtlebot4',
+    robot: str = DEFAULT_RIG.robot,
     scale: float = 1.0,
     policy=None,
     checkpoint: str | None = None,
@@ -212,226 +302,99 @@ def run_body(
     profile = robot_with_body(robot, scale)
     body = profile.embodiment
     world = make_world(world_kind, seed)
-    expert = Expert(world, profile)
-    run = BodyRun(label, [round(float(v), 4) for v in body.as_vector()])
-    if expert.path is not None:
-        run.expert_path = expert.path.tolist()
-        run.shortest_path_m = float(np.linalg.norm(np.diff(expert.path, axis=0), axis=1).sum())
-        run.expert_route = route_taken(world, expert.path)
-    else:
-        run.shortest_path_m = float(math.dist(world.start[:2], world.goal))
-    context = Context()
-    rclpy.init(context=context)
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
-    nav = bridge = monitor = spinner = None
+    run = _new_run(label, world, profile)
+    bridge_params = [
+        Parameter('world', value=world_kind),
+        Parameter('seed', value=int(seed)),
+        Parameter('robot', value=robot),
+        *_body_parameters(body),
+        Parameter('image_width', value=int(image_size)),
+        Parameter('image_height', value=int(image_size)),
+        Parameter('lockstep', value=True),
+        Parameter('wait_for_controller', value=True),
+        Parameter('real_time_factor', value=float(real_time_factor)),
+    ]
+    nav_params = [
+        Parameter('use_sim_time', value=True),
+        Parameter('robot', value=robot),
+        *_body_parameters(body),
+    ]
+    if checkpoint is not None:
+        nav_params.append(Parameter('checkpoint', value=str(checkpoint)))
+    session = _Session()
     wall_start = time.monotonic()
     try:
-        body_params = {
-            'embodiment.length': body.length,
-            'embodiment.width': body.width,
-            'embodiment.height': body.height,
-            'embodiment.max_traversable_height': body.max_traversable_height,
-        }
-        bridge = SimBridge(
-            context=context,
-            parameter_overrides=[
-                Parameter('world', value=world_kind),
-                Parameter('seed', value=int(seed)),
-                Parameter('robot', value=robot),
-                *(Parameter(k, value=float(v)) for k, v in body_params.items()),
-                Parameter('image_width', value=int(image_size)),
-                Parameter('image_height', value=int(image_size)),
-                Parameter('lockstep', value=True),
-                Parameter('wait_for_controller', value=True),
-                Parameter('real_time_factor', value=float(real_time_factor)),
-            ],
+        bridge = session.add(SimBridge(context=session.context, parameter_overrides=bridge_params))
+        monitor = _Monitor(session.context, bridge)
+        session.add(monitor.node)
+        nav = session.add(
+            EANavNode(context=session.context, parameter_overrides=nav_params, policy=policy)
         )
-        monitor = _Monitor(context, bridge)
-        nav_params = [
-            Parameter('use_sim_time', value=True),
-            Parameter('robot', value=robot),
-            *(Parameter(k, value=float(v)) for k, v in body_params.items()),
-        ]
-        if checkpoint is not None:
-            nav_params.append(Parameter('checkpoint', value=str(checkpoint)))
-        nav = EANavNode(context=context, parameter_overrides=nav_params, policy=policy)
-        for node in (monitor.node, nav, bridge):
-            executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
-        rig = bridge.rig
-        after_arrival_ns = int(0.5 * _NS)
-        while time.monotonic() - wall_start < max_wall_s:
-            time.sleep(0.05)
-            if rig.now_ns >= max_sim_s * _NS:
-                break
-            if rig.arrival_ns is not None and rig.now_ns >= rig.arrival_ns + after_arrival_ns:
-                break
+        session.spin()
+        _wait_for_episode_end(bridge.rig, wall_start, max_sim_s, max_wall_s)
         run.wall_time_s = time.monotonic() - wall_start
         nav.stop(timeout_s=1.0)
         time.sleep(0.1)
         bridge.pause()  # the world stops before the bookkeeping below
-        run.sim_time_s = rig.now_ns / _NS
-        run.success = rig.arrival_ns is not None
-        run.arrival_time_s = None if rig.arrival_ns is None else rig.arrival_ns / _NS
-        run.collisions = rig.collision_events
-        run.collided = rig.collision_events > 0
-        run.collision_points = [list(p) for p in rig.collision_points]
-        run.path_length_m = rig.path_length_m
-        run.ticks = nav.tick_count
+        _record_outcome(run, bridge.rig, nav)
     finally:
-        for node in (nav, bridge, None if monitor is None else monitor.node):
-            if node is not None:
-                executor.remove_node(node)  # no callback may start on a node being destroyed
-        time.sleep(0.1)
-        executor.shutdown(timeout_sec=2.0)
-        if spinner is not None:
-            spinner.join(timeout=2.0)
-        for node in (nav, bridge, None if monitor is None else monitor.node):
-            if node is not None:
-                node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    run.trajectory = [[p[0], p[1]] for _, p in monitor.odom]
-    run.route = route_taken(world, np.array(run.trajectory)) if run.trajectory else None
-    run.plans, run.risky_plans = monitor.plans, monitor.risky_plans
-    run.states = dict(monitor.states)
-    run.risky_points = [list(p) for p in monitor.risky_points]
+        session.close()
+    _record_monitor(run, monitor, world)
     bag = out_dir / f'run_{label}'
-    custom = {
-        'ea_nav.generator': 'ea_nav_ros.demo',
-        'ea_nav.world': world_kind,
-        'ea_nav.seed': str(seed),
-        'ea_nav.robot': robot,
-        'ea_nav.embodiment_m': ' '.join(f'{v:.4f}' for v in body.as_vector()),
-    }
+    custom = episode_metadata('ea_nav_ros.demo', world_kind, seed, robot, body)
     run.bag_messages = _write_bag(bag, monitor.recorded, custom)
     run.bag = str(bag)
     return run
 
 
-_BODY_COLOURS = ('#1f77b4', '#d62728', '#2ca02c', '#9467bd')
+# ---------------------------------------------------------------------- command line
+def parse_seeds(tokens: list[str]) -> list[int]:
+    """``['0-3', '7']`` -> ``[0, 1, 2, 3, 7]`` (ranges inclusive, duplicates dropped, in order)."""
+    seeds: list[int] = []
+    for token in tokens:
+        for part in filter(None, token.split(',')):
+            match = re.fullmatch(r'(\d+)(?:-(\d+))?', part.strip())
+            if match is None:
+                raise ValueError(f'seed {part!r}: expected N or N-M (N, M >= 0)')
+            low = int(match[1])
+            high = low if match[2] is None else int(match[2])
+            if high < low:
+                raise ValueError(f'seed range {part!r}: the end is below the start')
+            seeds += [s for s in range(low, high + 1) if s not in seeds]
+    return seeds
 
 
-def plot_routes(world, runs: list[BodyRun], path_png: Path, title: str) -> Path:
-    """Top-down PNG: obstacles, route regions, driven and expert routes, risky waypoints."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch, Polygon
-
-    fig = Figure(figsize=(12.5, 7.0), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.05, 0.08, 0.52, 0.82))
-    handles = []
-    for name, poly in world.routes.items():
-        colour = '#ff9896' if name != 'detour' else '#aec7e8'
-        ax.add_patch(Polygon(poly, closed=True, facecolor=colour, alpha=0.25, edgecolor='none'))
-        handles.append(Patch(facecolor=colour, alpha=0.4, label=f'route region "{name}"'))
-    for box in world.obstacles:
-        if box.z_top <= 0.15:
-            style = dict(facecolor='#e6c619', edgecolor='#8a7600')
-        elif box.z_bottom >= 0.2:
-            style = dict(facecolor='none', edgecolor='#b22222', hatch='///')
-        else:
-            style = dict(facecolor='#4d4d4d', edgecolor='#202020')
-        ax.add_patch(Polygon(box.corners_xy(), closed=True, **style))
-    handles.append(Patch(facecolor='#4d4d4d', label='obstacle (full height)'))
-    for run, colour in zip(runs, _BODY_COLOURS):
-        L, W = run.embodiment_m[:2]
-        name = f'{run.label} body {L:.2f} x {W:.2f} m'
-        if run.expert_path:
-            e = np.asarray(run.expert_path)
-            ax.plot(e[:, 0], e[:, 1], '--', color=colour, lw=1.2, alpha=0.7)
-            handles.append(
-                Line2D([], [], ls='--', color=colour, label=f'{name}: expert ({run.expert_route})')
-            )
-        sx, sy, syaw = world.start  # the body's footprint at the start, to scale
-        c, s = math.cos(syaw), math.sin(syaw)
-        corners = np.array([[L, W], [-L, W], [-L, -W], [L, -W]]) / 2.0
-        ax.add_patch(
-            Polygon(
-                corners @ np.array([[c, s], [-s, c]]) + (sx, sy),
-                closed=True,
-                facecolor='none',
-                edgecolor=colour,
-                lw=1.2,
-            )
-        )
-        t = np.asarray(run.trajectory)
-        if len(t):
-            ax.plot(t[:, 0], t[:, 1], '-', color=colour, lw=2.2, zorder=4)
-            ax.plot(t[-1, 0], t[-1, 1], 's', color=colour, ms=6, zorder=4)
-        outcome = 'reached goal' if run.success else 'did not arrive'
-        handles.append(
-            Line2D(
-                [],
-                [],
-                color=colour,
-                lw=2.2,
-                label=f'{name}: ea_nav driven, {outcome}, {run.collisions} collision(s)',
-            )
-        )
-        if run.risky_points:
-            r = np.asarray(run.risky_points)
-            ax.scatter(
-                r[:, 0], r[:, 1], s=7, marker='x', color=colour, alpha=0.25, lw=0.8, zorder=3
-            )
-            handles.append(
-                Line2D(
-                    [],
-                    [],
-                    ls='none',
-                    marker='x',
-                    color=colour,
-                    label=f'{name}: predicted risky waypoints ({len(r)}, '
-                    f'{run.risky_plans}/{run.plans} plans risky)',
-                )
-            )
-        if run.collision_points:
-            c = np.asarray(run.collision_points)
-            ax.scatter(c[:, 0], c[:, 1], s=60, marker='o', facecolor='none', edgecolor='black')
-    sx, sy, syaw = world.start
-    ax.plot(sx, sy, 'o', color='green', ms=9)
-    ax.arrow(sx, sy, 0.4 * math.cos(syaw), 0.4 * math.sin(syaw), width=0.03, color='green')
-    ax.plot(*world.goal, '*', color='gold', mec='black', ms=16)
-    handles.append(Line2D([], [], ls='none', marker='o', color='green', label='start'))
-    handles.append(
-        Line2D([], [], ls='none', marker='*', color='gold', mec='black', ms=12, label='goal')
-    )
-    if any(run.collision_points for run in runs):
-        handles.append(
-            Line2D([], [], ls='none', marker='o', mfc='none', mec='black', label='collision')
-        )
-    xmin, xmax, ymin, ymax = world.bounds
-    ax.set_xlim(xmin - 0.3, xmax + 0.3)
-    ax.set_ylim(ymin - 0.3, ymax + 0.3)
-    ax.set_aspect('equal')
-    ax.grid(True, lw=0.3, alpha=0.5)
-    ax.set_xlabel('x [m] (odom = world frame)')
-    ax.set_ylabel('y [m]')
-    bar_x, bar_y = xmin + 0.2, ymin + 0.1  # 1 m scale bar
-    ax.plot([bar_x, bar_x + 1.0], [bar_y, bar_y], color='black', lw=3)
-    ax.text(bar_x + 0.5, bar_y + 0.12, '1 m', ha='center', fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    handles.append(Patch(facecolor='none', edgecolor='black', label='body footprints at start'))
-    fig.legend(
-        handles=handles, loc='center left', bbox_to_anchor=(0.58, 0.5), fontsize=8, framealpha=0.9
-    )
-    path = Path(path_png)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+def _format_seeds(seeds: list[int]) -> str:
+    """``[0, 1, 2, 5]`` -> ``'0-2, 5'``."""
+    parts, i = [], 0
+    while i < len(seeds):
+        j = i
+        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
+            j += 1
+        parts.append(str(seeds[i]) if i == j else f'{seeds[i]}-{seeds[j]}')
+        i = j + 1
+    return ', '.join(parts)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='ea-nav-demo',
         description='Sim bridge + ea_nav node over ROS 2 in the gap world, small and large body.',
     )
     parser.add_argument('--out', type=Path, default=Path('out/demo'), help='output directory')
-    parser.add_argument('--world', default='gap', help='world kind (default gap)')
-    parser.add_argument('--seed', type=int, default=0, help='world seed')
-    parser.add_argument('--robot', default='turtlebot4', help='robot profile of both bodies')
+    parser.add_argument(
+        '--world', default=DEFAULT_RIG.world, help=f'world kind (default {DEFAULT_RIG.world})'
+    )
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument('--seed', type=int, default=0, help='world seed (one seed; default 0)')
+    seeds.add_argument(
+        '--seeds',
+        nargs='+',
+        metavar='SEEDS',
+        help='several world seeds: N, N-M (inclusive) or both, e.g. 0-9 or 0 1 2; each seed '
+        'goes to OUT/seed_<n>/, the totals (route match, SR, CR with counts) are printed',
+    )
+    parser.add_argument('--robot', default=DEFAULT_RIG.robot, help='robot profile of both bodies')
     parser.add_argument('--small', type=float, default=1.0, help='footprint scale, small body')
     parser.add_argument('--large', type=float, default=2.0, help='footprint scale, large body')
     parser.add_argument(
@@ -451,42 +414,47 @@ def main(argv: list[str] | None = None) -> int:
         default=0.0,
         help='sim speed limit (0: as fast as the node answers)',
     )
-    args = parser.parse_args(argv)
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return parser
+
+
+def _load_policy(checkpoint: Path):
+    """(policy, trained) for ``checkpoint``; loaded once and shared by all runs."""
     from ea_nav_core.model.checkpoint import read_metadata
     from ea_nav_core.policy import Policy
 
-    checkpoint = Path(args.checkpoint)
-    if not checkpoint.is_file():
-        print(f'ea-nav-demo: --checkpoint {checkpoint} does not exist', file=sys.stderr)
-        return 1
-    trained = str(read_metadata(checkpoint).get('trained', 'true')).lower() not in (
-        'false',
-        '0',
-        'no',
-    )
-    policy = Policy.load(str(checkpoint))  # loaded once, shared by both runs (reset per goal)
+    trained = not checkpoint_is_untrained(read_metadata(checkpoint))
+    return Policy.load(str(checkpoint)), trained  # reset per goal by the node
+
+
+def _print_run(run: BodyRun) -> None:
+    rate = run.ticks / run.wall_time_s if run.wall_time_s > 0 else math.nan
     print(
-        f'ea-nav-demo: checkpoint {checkpoint} ({"trained" if trained else "UNTRAINED"}), '
-        f'world {args.world} seed {args.seed}, robot {args.robot}, bodies x{args.small} and '
-        f'x{args.large}; up to {args.max_seconds:g} s sim time each',
+        f'  {run.label}: body {run.embodiment_m[0]:.2f} x {run.embodiment_m[1]:.2f} m, '
+        f'{"ARRIVED" if run.success else "did not arrive"} '
+        f'({run.sim_time_s:.1f} s sim, {run.wall_time_s:.1f} s wall, {run.ticks} ticks, '
+        f'{rate:.1f} ticks/s), '
+        f'{run.collisions} collision(s), driven {run.path_length_m:.2f} m via route '
+        f'{run.route} (expert: {run.expert_route}, {run.shortest_path_m:.2f} m), '
+        f'risky plans {run.risky_plans}/{run.plans}, node states {run.states}',
         flush=True,
     )
-    if out_exists := [p for p in ('run_small', 'run_large') if (args.out / p).exists()]:
-        print(
-            f'ea-nav-demo: {args.out} already holds {out_exists}; remove them or pick another '
-            '--out',
-            file=sys.stderr,
-        )
-        return 1
-    args.out.mkdir(parents=True, exist_ok=True)
+
+
+def _metrics(runs: list[BodyRun]) -> dict:
+    """SR, CR, SPL: a BodyRun has the fields ``navigation_metrics`` reads."""
+    return navigation_metrics(runs)
+
+
+def _run_seed(args, seed: int, out: Path, policy, checkpoint: Path, trained: bool) -> list:
+    """Both bodies on world ``seed``: bags, ``routes.png`` and ``summary.json`` under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
     runs = []
     for label, scale in (('small', args.small), ('large', args.large)):
         run = run_body(
             label,
-            args.out,
+            out,
             world_kind=args.world,
-            seed=args.seed,
+            seed=seed,
             robot=args.robot,
             scale=scale,
             policy=policy,
@@ -496,44 +464,133 @@ def main(argv: list[str] | None = None) -> int:
             real_time_factor=args.real_time_factor,
         )
         runs.append(run)
-        print(
-            f'  {label}: body {run.embodiment_m[0]:.2f} x {run.embodiment_m[1]:.2f} m, '
-            f'{"ARRIVED" if run.success else "did not arrive"} '
-            f'({run.sim_time_s:.1f} s sim, {run.wall_time_s:.1f} s wall, {run.ticks} ticks), '
-            f'{run.collisions} collision(s), driven {run.path_length_m:.2f} m via route '
-            f'{run.route} (expert: {run.expert_route}, {run.shortest_path_m:.2f} m), '
-            f'risky plans {run.risky_plans}/{run.plans}, node states {run.states}',
-            flush=True,
-        )
-    metrics = navigation_metrics(
-        {
-            'success': r.success,
-            'collided': r.collided,
-            'path_length_m': r.path_length_m,
-            'shortest_path_m': r.shortest_path_m,
-        }
-        for r in runs
-    )
-    world = make_world(args.world, args.seed)
+        _print_run(run)
+    metrics = _metrics(runs)
     title = (
-        f'EA-Nav demo: {args.world} seed {args.seed}, {args.robot} x{args.small} and '
+        f'EA-Nav demo: {args.world} seed {seed}, {args.robot} x{args.small} and '
         f'x{args.large}, checkpoint {"trained" if trained else "UNTRAINED"}\n'
         f'SR {metrics["SR"]:.0%}   CR {metrics["CR"]:.0%}   SPL {metrics["SPL"]:.2f}   '
         f'({len(runs)} episodes, up to {args.max_seconds:g} s sim time each)'
     )
-    png = plot_routes(world, runs, args.out / 'routes.png', title)
+    png = plot_routes(make_world(args.world, seed), runs, out / 'routes.png', title)
     summary = {
+        'world': args.world,
+        'seed': seed,
         'metrics': metrics,
         'checkpoint': str(checkpoint),
         'trained': trained,
         'runs': [asdict(r) for r in runs],
     }
-    (args.out / 'summary.json').write_text(json.dumps(summary, indent=1))
+    (out / 'summary.json').write_text(json.dumps(summary, indent=1))
     print(
         f'SR {metrics["SR"]:.2f}  CR {metrics["CR"]:.2f}  SPL {metrics["SPL"]:.2f} over '
         f'{len(runs)} episodes; wrote {png}, {", ".join(r.bag for r in runs)}, '
-        f'{args.out / "summary.json"}'
+        f'{out / "summary.json"}',
+        flush=True,
     )
+    return runs
+
+
+def seed_totals(runs: list[BodyRun]) -> dict:
+    """Counts and rates over ``runs``: episodes, route match (driven route = expert's), SR, CR."""
+    n = len(runs)
+    counts = {
+        'route_match': sum(r.route is not None and r.route == r.expert_route for r in runs),
+        'success': sum(r.success for r in runs),
+        'collided': sum(r.collided for r in runs),
+    }
+    return {'episodes': n, **counts, **_metrics(runs)}
+
+
+def _totals_line(name: str, totals: dict) -> str:
+    n = totals['episodes']
+    return (
+        f'  {name:<6} route match {totals["route_match"]}/{n}, SR {totals["success"]}/{n} '
+        f'({totals["SR"]:.0%}), CR {totals["collided"]}/{n} ({totals["CR"]:.0%}), '
+        f'SPL {totals["SPL"]:.2f}'
+    )
+
+
+def _report_seeds(args, seeds: list[int], per_seed: dict, checkpoint: Path, trained: bool):
+    """Print and write (``OUT/summary.json``) the totals over ``seeds``, per body and overall."""
+    labels = ('small', 'large')
+    runs = [r for s in seeds for r in per_seed[s]]
+    totals = {label: seed_totals([r for r in runs if r.label == label]) for label in labels}
+    totals['both'] = seed_totals(runs)
+    print(
+        f'ea-nav-demo: {args.world} seeds {_format_seeds(seeds)} ({len(seeds)} seeds, '
+        f'{totals["both"]["episodes"]} episodes):'
+    )
+    for name, values in totals.items():
+        print(_totals_line(name, values))
+    episodes = [
+        {
+            'seed': s,
+            'label': r.label,
+            'success': r.success,
+            'collided': r.collided,
+            'route': r.route,
+            'expert_route': r.expert_route,
+            'path_length_m': r.path_length_m,
+            'shortest_path_m': r.shortest_path_m,
+            'ticks': r.ticks,
+            'wall_time_s': r.wall_time_s,
+            'dir': str(args.out / f'seed_{s}'),
+        }
+        for s in seeds
+        for r in per_seed[s]
+    ]
+    summary = {
+        'world': args.world,
+        'seeds': seeds,
+        'checkpoint': str(checkpoint),
+        'trained': trained,
+        'totals': totals,
+        'episodes': episodes,
+    }
+    (args.out / 'summary.json').write_text(json.dumps(summary, indent=1))
+    print(f'wrote {args.out / "summary.json"} and {len(seeds)} seed_<n>/ folders')
+
+
+def _existing_outputs(seed_dirs: list[Path]) -> list[str]:
+    return [str(d / p) for d in seed_dirs for p in ('run_small', 'run_large') if (d / p).exists()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+    except ValueError as exc:
+        parser.error(f'--seeds: {exc}')
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    checkpoint = Path(args.checkpoint)
+    if not checkpoint.is_file():
+        print(f'ea-nav-demo: --checkpoint {checkpoint} does not exist', file=sys.stderr)
+        return 1
+    seed_dirs = [args.out] if seeds is None else [args.out / f'seed_{s}' for s in seeds]
+    if existing := _existing_outputs(seed_dirs):
+        print(
+            f'ea-nav-demo: {args.out} already holds {existing}; remove them or pick another --out',
+            file=sys.stderr,
+        )
+        return 1
+    policy, trained = _load_policy(checkpoint)
+    where = f'seed {args.seed}' if seeds is None else f'seeds {_format_seeds(seeds)}'
+    print(
+        f'ea-nav-demo: checkpoint {checkpoint} ({"trained" if trained else "UNTRAINED"}), '
+        f'world {args.world} {where}, robot {args.robot}, bodies x{args.small} and '
+        f'x{args.large}; up to {args.max_seconds:g} s sim time each',
+        flush=True,
+    )
+    if seeds is None:
+        _run_seed(args, args.seed, args.out, policy, checkpoint, trained)
+    else:
+        per_seed = {}
+        for seed, out in zip(seeds, seed_dirs, strict=True):
+            print(f'seed {seed}:', flush=True)
+            per_seed[seed] = _run_seed(args, seed, out, policy, checkpoint, trained)
+        _report_seeds(args, seeds, per_seed, checkpoint, trained)
     if not trained:
         print(
             'note: the checkpoint is untrained (metadata trained=false): these figures say '

@@ -16,25 +16,37 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ea_nav_core.checkpoints import default_checkpoint_path
+from ea_nav_core.control import DEFAULT_GOAL_TOLERANCE_M, DEFAULT_RISK_THRESHOLD_M
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
+from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD  # the one default of tau
 
 __all__ = [
+    'DEFAULT_CORRECTION_THRESHOLD',
     'EMBODIMENT_FIELDS',
     'NodeSettings',
     'ParameterError',
     'declare_correction_threshold',
     'declare_parameters',
+    'double_descriptor',
+    'embodiment_descriptors',
+    'embodiment_parameters',
+    'integer_descriptor',
+    'plain_descriptor',
     'validate_update',
 ]
 
 DEFAULT_ROBOT = 'turtlebot3_burger'
-DEFAULT_CORRECTION_THRESHOLD = 0.5  # tau when the checkpoint holds no calibrated value
 
 # parameter name -> Embodiment field
 EMBODIMENT_FIELDS = {
@@ -80,21 +92,30 @@ class NodeSettings:
         return self.watchdog_factor / self.control_rate_hz
 
 
-def _range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-
-
-def _double(description: str, low: float, high: float, read_only: bool = False):
-    return ParameterDescriptor(
-        description=description,
-        type=ParameterType.PARAMETER_DOUBLE,
-        floating_point_range=_range(low, high),
-        read_only=read_only,
-    )
-
-
-def _plain(description: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
+def plain_descriptor(description: str, kind: int, read_only: bool = False) -> ParameterDescriptor:
+    """A parameter of ``kind`` (a ParameterType) without a range."""
     return ParameterDescriptor(description=description, type=kind, read_only=read_only)
+
+
+def double_descriptor(
+    description: str, low: float, high: float, read_only: bool = False
+) -> ParameterDescriptor:
+    """A double parameter in [low, high] (rclpy rejects values outside, NaN and inf)."""
+    descriptor = plain_descriptor(description, ParameterType.PARAMETER_DOUBLE, read_only)
+    descriptor.floating_point_range = [FloatingPointRange(from_value=low, to_value=high)]
+    return descriptor
+
+
+def integer_descriptor(
+    description: str, low: int, high: int, read_only: bool = False
+) -> ParameterDescriptor:
+    """An integer parameter in [low, high]."""
+    descriptor = plain_descriptor(description, ParameterType.PARAMETER_INTEGER, read_only)
+    descriptor.integer_range = [IntegerRange(from_value=low, to_value=high, step=1)]
+    return descriptor
+
+
+_double, _plain = double_descriptor, plain_descriptor
 
 
 _STRING = ParameterType.PARAMETER_STRING
@@ -114,7 +135,7 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             ),
         ),
         'risk_threshold': (
-            0.5,
+            DEFAULT_RISK_THRESHOLD_M,
             _double(
                 'Predicted clearance [m] below which a plan counts as risky and is corrected '
                 "(the paper's delta_s).",
@@ -150,7 +171,7 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             ),
         ),
         'goal_tolerance': (
-            0.25,
+            DEFAULT_GOAL_TOLERANCE_M,
             _double('Distance to the goal [m] at which it counts as reached.', 0.01, 100.0),
         ),
         'cmd_vel_stamped': (
@@ -207,6 +228,11 @@ def embodiment_descriptors(
             low=0.0,
         ),
     }
+
+
+def embodiment_parameters(body: Embodiment) -> dict[str, float]:
+    """The four ``embodiment.*`` parameter values [m] of ``body`` (overrides for a node)."""
+    return {name: float(getattr(body, field)) for name, field in EMBODIMENT_FIELDS.items()}
 
 
 def _profile_descriptors(profile_name: str) -> dict[str, tuple[Any, ParameterDescriptor]]:

@@ -7,7 +7,8 @@ No DDS: the privileged expert (``ea_nav_core.sim.Expert``) drives the body in-pr
 and every message is built with ``msg_adapters.builders`` on the rosbags Jazzy typestore and
 written by ``msg_adapters.bags.BagWriter`` (zstd-chunked MCAP, definitions embedded).
 
-Topics (relative names, DESIGN.md; log time = header stamp = sim time + ``--epoch``):
+Topics (relative names, docs/DESIGN.md, ``msg_adapters.topics``; log time = header stamp =
+sim time + ``--epoch``):
 ``camera/color/image_raw`` Image rgb8, ``camera/depth/image_rect_raw`` Image 16UC1 mm
 (0 = no return), ``camera/color/camera_info`` CameraInfo, ``odom`` Odometry odom -> base_link,
 ``goal_pose`` PoseStamped in odom (once, first message), ``cmd_vel`` Twist (what the expert
@@ -29,17 +30,23 @@ import numpy as np
 
 from ea_nav_core.sim import Expert
 from ea_nav_core.sim.worlds import route_taken
-from ea_nav_ros import sim_rig
-from ea_nav_ros.sim_rig import RigConfig, SimRig, goal_message, sensor_messages
+from ea_nav_ros.sim_rig import (
+    DEFAULT_RIG,
+    RigConfig,
+    SimRig,
+    episode_metadata,
+    goal_message,
+    sensor_messages,
+)
 from msg_adapters import builders
-from msg_adapters.bags import BagWriter, jazzy_typestore
+from msg_adapters.bags import BAG_EPOCH_NS, BagWriter, jazzy_typestore
+from msg_adapters.stamps import NS_PER_S
+from msg_adapters.topics import TOPIC_CMD_VEL, TOPIC_GOAL
 
-__all__ = ['RECORDING_RATES', 'DEFAULT_EPOCH_NS', 'Recording', 'record_episode', 'main']
+__all__ = ['RECORDING_RATES', 'Recording', 'record_episode', 'main']
 
 # robot -> (camera_rate_hz, odom_rate_hz)
 RECORDING_RATES = {'turtlebot4': (15, 20), 'go2': (30, 50), 'turtlebot3_burger': (15, 30)}
-DEFAULT_EPOCH_NS = 1_750_000_000_000_000_000  # like bags/synthetic_corridor: fixed, replayable
-_NS = 1_000_000_000
 
 
 @dataclass
@@ -62,7 +69,7 @@ def record_episode(
     *,
     start_after_s: float = 0.0,
     control_rate_hz: int = 10,
-    epoch_ns: int = DEFAULT_EPOCH_NS,
+    epoch_ns: int = BAG_EPOCH_NS,
     stop_after_arrival_s: float = 0.5,
 ) -> Recording:
     """Drive ``config``'s body with the expert and write ``seconds`` of it to the bag ``out``.
@@ -86,63 +93,87 @@ def record_episode(
             f'the expert finds no path for {rig.profile.name} in {config.world} seed '
             f'{config.seed}; pick another seed or a smaller body'
         )
-    control_every = config.base_rate_hz // control_rate_hz
-    start_ns = round(start_after_s * _NS)
-    end_ns = start_ns + round(seconds * _NS)
+    start_ns = round(start_after_s * NS_PER_S)
+    window = _Window(
+        start_ns=start_ns,
+        end_ns=start_ns + round(seconds * NS_PER_S),
+        epoch_ns=epoch_ns,
+        stop_after_arrival_ns=stop_after_arrival_s * NS_PER_S,
+    )
     typestore = jazzy_typestore()
-    body = rig.profile.embodiment
-    custom = {
-        'ea_nav.generator': 'ea_nav_ros.recorder',
-        'ea_nav.world': config.world,
-        'ea_nav.seed': str(config.seed),
-        'ea_nav.robot': config.robot,
-        'ea_nav.embodiment_m': ' '.join(f'{v:.4f}' for v in body.as_vector()),
-        'ea_nav.camera_rate_hz': str(config.camera_rate_hz),
-        'ea_nav.odom_rate_hz': str(config.odom_rate_hz),
-        'ea_nav.start_after_s': f'{start_after_s:g}',
-    }
+    custom = _metadata(config, rig, start_after_s)
     recording = Recording(Path(out))
-    first_ns: int | None = None
-    last_ns = 0
     with BagWriter(out, typestore=typestore, custom_data=custom) as writer:
-
-        def write(topic: str, stamp_ns: int, msg) -> None:
-            nonlocal first_ns, last_ns
-            writer.write(topic, stamp_ns, msg)
-            first_ns = stamp_ns if first_ns is None else first_ns
-            last_ns = stamp_ns
-
-        event = rig.initial_event()
-        while True:
-            now = rig.now_ns
-            if now >= start_ns and first_ns is None:
-                write(
-                    sim_rig.TOPIC_GOAL,
-                    now + epoch_ns,
-                    goal_message(rig, now + epoch_ns, typestore),
-                )
-            if rig.step_index % control_every == 0:
-                x, y, yaw = rig.sim.pose
-                v, w = expert.act(x, y, yaw, rig.sim.v, rig.sim.w)
-                rig.set_command(v, w)
-                if now >= start_ns:
-                    write(sim_rig.TOPIC_CMD_VEL, now + epoch_ns, builders.twist(v, w, typestore))
-            if event is not None and now >= start_ns:
-                event.stamp_ns = now + epoch_ns
-                for topic, msg in sensor_messages(rig, event, typestore):
-                    write(topic, event.stamp_ns, msg)
-            if rig.arrival_ns is not None and now >= rig.arrival_ns + stop_after_arrival_s * _NS:
-                break
-            if now + rig.sim.dt_s * _NS > end_ns + 1:
-                break
-            event = rig.advance()
+        first_ns, last_ns = _drive(rig, expert, writer, typestore, window, control_rate_hz)
         recording.counts = dict(writer.message_counts)
-    recording.seconds = 0.0 if first_ns is None else (last_ns - first_ns) / _NS
+    recording.seconds = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
     recording.arrived = rig.arrival_ns is not None
     recording.collisions = rig.collision_events
     recording.route = route_taken(rig.world, np.array(rig.trajectory)[:, :2])
     recording.size_bytes = sum(f.stat().st_size for f in Path(out).iterdir())
     return recording
+
+
+@dataclass(frozen=True)
+class _Window:
+    """What part of an episode is recorded, in sim time [ns], and its log-time offset."""
+
+    start_ns: int
+    end_ns: int
+    epoch_ns: int
+    stop_after_arrival_ns: float
+
+
+def _metadata(config: RigConfig, rig: SimRig, start_after_s: float) -> dict[str, str]:
+    """The bag's custom_data: how it was made (``ea_nav.robot`` selects the replay config)."""
+    return episode_metadata(
+        'ea_nav_ros.recorder',
+        config.world,
+        config.seed,
+        config.robot,
+        rig.profile.embodiment,
+        camera_rate_hz=config.camera_rate_hz,
+        odom_rate_hz=config.odom_rate_hz,
+        start_after_s=f'{start_after_s:g}',
+    )
+
+
+def _drive(rig: SimRig, expert, writer, typestore, window: _Window, control_rate_hz: int):
+    """Step the rig under the expert, writing what falls in ``window``; returns the first and
+    last log time written [ns] (None, 0 when nothing was)."""
+    control_every = rig.config.base_rate_hz // control_rate_hz
+    first_ns: int | None = None
+    last_ns = 0
+
+    def write(topic: str, stamp_ns: int, msg) -> None:
+        nonlocal first_ns, last_ns
+        writer.write(topic, stamp_ns, msg)
+        first_ns = stamp_ns if first_ns is None else first_ns
+        last_ns = stamp_ns
+
+    event = rig.initial_event()
+    while True:
+        now = rig.now_ns
+        stamp_ns = now + window.epoch_ns
+        recording = now >= window.start_ns
+        if recording and first_ns is None:
+            write(TOPIC_GOAL, stamp_ns, goal_message(rig, stamp_ns, typestore))
+        if rig.step_index % control_every == 0:
+            x, y, yaw = rig.sim.pose
+            v, w = expert.act(x, y, yaw, rig.sim.v, rig.sim.w)
+            rig.set_command(v, w)
+            if recording:
+                write(TOPIC_CMD_VEL, stamp_ns, builders.twist(v, w, typestore))
+        if event is not None and recording:
+            event.stamp_ns = stamp_ns
+            for topic, msg in sensor_messages(rig, event, typestore):
+                write(topic, event.stamp_ns, msg)
+        if rig.arrival_ns is not None and now >= rig.arrival_ns + window.stop_after_arrival_ns:
+            break
+        if now + rig.sim.dt_s * NS_PER_S > window.end_ns + 1:
+            break
+        event = rig.advance()
+    return first_ns, last_ns
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -151,9 +182,11 @@ def main(argv: list[str] | None = None) -> int:
         description='Record an expert-driven simulator episode as a rosbag2 MCAP directory.',
     )
     parser.add_argument('out', type=Path, help='output bag directory (must not exist)')
-    parser.add_argument('--world', default='gap', help='world kind (gap, curb, indoor, ...)')
-    parser.add_argument('--robot', default='turtlebot4', help='robot profile')
-    parser.add_argument('--seed', type=int, default=0, help='world seed')
+    parser.add_argument(
+        '--world', default=DEFAULT_RIG.world, help='world kind (gap, curb, indoor, ...)'
+    )
+    parser.add_argument('--robot', default=DEFAULT_RIG.robot, help='robot profile')
+    parser.add_argument('--seed', type=int, default=DEFAULT_RIG.seed, help='world seed')
     parser.add_argument('--seconds', type=float, default=8.0, help='recorded sim time [s]')
     parser.add_argument(
         '--start-after',

@@ -47,9 +47,12 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ea_nav_ros.cdr import CdrError, cdr_to_rclpy, rclpy_message_class
-from ea_nav_ros.events import QUIET_PUB, QUIET_SUB
-from ea_nav_ros.node import EANavNode, StartupError, shutdown_executor
-from msg_adapters.bags import BagError, BagWriter, open_bag
+from ea_nav_ros.node import EANavNode
+from ea_nav_ros.qos import QUIET_PUB, QUIET_SUB
+from ea_nav_ros.spinning import shutdown_executor, wait_until
+from ea_nav_ros.startup import StartupError
+from msg_adapters import ns_to_stamp, topics
+from msg_adapters.bags import METADATA_PREFIX, BagError, BagWriter, bag_metadata, open_bag
 
 __all__ = ['ReplayError', 'ReplayResult', 'golden_record', 'main', 'replay']
 
@@ -57,16 +60,23 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 GOLDEN_DIR = REPO_ROOT / 'tests' / 'golden'
 BAGS_DIR = REPO_ROOT / 'bags'
 # Output topics of a previous run and graph noise are never fed back into the node.
-_SKIPPED_TOPICS = {'/cmd_vel', '/diagnostics', '/clock', '/rosout', '/parameter_events'}
+_SKIPPED_TOPICS = {
+    topics.resolved(topics.TOPIC_CMD_VEL),
+    topics.TOPIC_DIAGNOSTICS,
+    topics.TOPIC_CLOCK,
+    '/rosout',
+    '/parameter_events',
+}
+_NODE_PRIVATE = topics.resolved('~/')  # '/ea_nav/': the node's own outputs (~/plan, ...)
 _ACK_TIMEOUT_S = 1.0  # per try; a best-effort message not counted by then is sent again
 _ACK_TRIES = 3
 _TICK_TIMEOUT_S = 20.0
 _DISCOVERY_TIMEOUT_S = 10.0
 _OUTPUT_TYPES = {
     'cmd_vel': None,  # Twist or TwistStamped, decided by the node's cmd_vel_stamped
-    'plan': 'nav_msgs/msg/Path',
-    'markers': 'visualization_msgs/msg/MarkerArray',
-    'diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+    'plan': topics.MESSAGE_TYPES[topics.TOPIC_PLAN],
+    'markers': topics.MESSAGE_TYPES[topics.TOPIC_MARKERS],
+    'diagnostics': topics.MESSAGE_TYPES[topics.TOPIC_DIAGNOSTICS],
 }
 
 
@@ -134,7 +144,7 @@ def _read_bag(path: Path) -> tuple[list[tuple[str, str, int, object]], str | Non
         with open_bag(path) as bag:
             for topic, msgtype, stamp_ns, data in bag.iter_raw():
                 name = topic if topic.startswith('/') else f'/{topic}'
-                if name in _SKIPPED_TOPICS or name.startswith('/ea_nav/'):
+                if name in _SKIPPED_TOPICS or name.startswith(_NODE_PRIVATE):
                     continue
                 try:
                     msg = cdr_to_rclpy(msgtype, data)
@@ -149,29 +159,20 @@ def _read_bag(path: Path) -> tuple[list[tuple[str, str, int, object]], str | Non
     return messages, damage
 
 
-def _wait(predicate, timeout_s: float, poll_s: float = 0.0005) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(poll_s)
-    return True
-
-
 class _Driver:
     """The replay's own node: publishes the bag and /clock, records the ea_nav outputs."""
 
-    def __init__(self, context: Context, ea_nav: EANavNode, topics: dict[str, str]) -> None:
+    def __init__(self, context: Context, ea_nav: EANavNode, bag_topics: dict[str, str]) -> None:
         self.node = Node('ea_nav_replay', context=context)
         self._lock = threading.Lock()
         self.sim_now_ns = 0
         self.recorded: list[tuple[int, int, str, str, bytes]] = []  # (ns, seq, topic, type, cdr)
         self.counts: dict[str, int] = {}
-        # no QoS event handlers (see ea_nav_ros.events: they make rclpy executors spin here)
+        # no QoS event handlers (see ea_nav_ros.qos: they make rclpy executors spin here)
         quiet = QUIET_PUB
-        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10, **quiet)
+        self.clock_pub = self.node.create_publisher(Clock, topics.TOPIC_CLOCK, 10, **quiet)
         self.publishers = {}
-        for topic, msgtype in topics.items():
+        for topic, msgtype in bag_topics.items():
             self.publishers[topic] = self.node.create_publisher(
                 rclpy_message_class(msgtype), topic, 10, **quiet
             )
@@ -210,9 +211,7 @@ class _Driver:
     def set_clock(self, ns: int) -> None:
         with self._lock:
             self.sim_now_ns = ns
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = int(ns // 1_000_000_000), int(ns % 1_000_000_000)
-        self.clock_pub.publish(msg)
+        self.clock_pub.publish(Clock(clock=ns_to_stamp(int(ns))))
 
 
 def _checkpoint_sha256(path: str) -> str:
@@ -245,64 +244,84 @@ def replay(
     if params_file:
         cli_args += ['--params-file', str(params_file)]
     cli_args += list(ros_args or [])
-    context = Context()
-    # No rclpy signal handler: Ctrl-C raises KeyboardInterrupt here and the finally cleans up.
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-    ea_nav = driver = None
-    executors = []
-    threads = []
+    session = _Session()
     try:
-        ea_nav = EANavNode(
-            policy=policy,
-            context=context,
-            cli_args=cli_args,
-            parameter_overrides=[Parameter('use_sim_time', value=True)],
-        )
+        ea_nav = session.start(policy, cli_args, messages)
         result.checkpoint_sha256 = _checkpoint_sha256(ea_nav.settings.checkpoint)
-        topics = {}
-        for topic, msgtype, _, _ in messages:
-            topics.setdefault(topic, msgtype)
-        driver = _Driver(context, ea_nav, topics)
-        node_executor = MultiThreadedExecutor(num_threads=3, context=context)
-        node_executor.add_node(ea_nav)
-        driver_executor = SingleThreadedExecutor(context=context)
-        driver_executor.add_node(driver.node)
-        executors = [node_executor, driver_executor]
-        for executor in executors:
-            thread = threading.Thread(target=executor.spin, daemon=True)
-            thread.start()
-            threads.append(thread)
-        _wait_for_graph(ea_nav, driver)
+        driver = session.driver
         if deterministic:
             _run_deterministic(ea_nav, driver, messages)
         else:
             _run_realtime(driver, messages)
         commands_published = ea_nav.commands_published
-        if not _wait(lambda: driver.count('cmd_vel') >= commands_published, 5.0):
+        if not wait_until(lambda: driver.count('cmd_vel') >= commands_published, 5.0):
             raise ReplayError(
                 f'only {driver.count("cmd_vel")} of {commands_published} '
                 'commands arrived at the recorder'
             )
         result.ticks = ea_nav.tick_count
     finally:
-        if ea_nav is not None:
-            ea_nav.stop()
-        for executor in executors:
-            executor.shutdown(timeout_sec=2.0)
-        for thread in threads:
-            thread.join(timeout=2.0)
-        for executor in executors:
-            shutdown_executor(executor)
-        recorded = list(driver.recorded) if driver is not None else []
-        if driver is not None:
-            driver.node.destroy_node()
-        if ea_nav is not None:
-            ea_nav.destroy_node()
-        rclpy.try_shutdown(context=context)
-    _collect(result, recorded, driver)
+        recorded = session.close()
+    _collect(result, recorded, session.driver)
     if out_path is not None:
         _write_outputs(Path(out_path), recorded, bag_path)
     return result
+
+
+class _Session:
+    """One rclpy context with the ea_nav node and the replay's driver, each spinning on an
+    executor of its own in a thread."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        # No rclpy signal handler: Ctrl-C raises KeyboardInterrupt and close() cleans up.
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.ea_nav: EANavNode | None = None
+        self.driver: _Driver | None = None
+        self._executors: list = []
+        self._threads: list[threading.Thread] = []
+
+    def start(self, policy, cli_args: list[str], messages) -> EANavNode:
+        """Create both nodes, spin them, wait for DDS discovery; returns the ea_nav node."""
+        self.ea_nav = EANavNode(
+            policy=policy,
+            context=self.context,
+            cli_args=cli_args,
+            parameter_overrides=[Parameter('use_sim_time', value=True)],
+        )
+        bag_topics = {}
+        for topic, msgtype, _, _ in messages:
+            bag_topics.setdefault(topic, msgtype)
+        self.driver = _Driver(self.context, self.ea_nav, bag_topics)
+        node_executor = MultiThreadedExecutor(num_threads=3, context=self.context)
+        node_executor.add_node(self.ea_nav)
+        driver_executor = SingleThreadedExecutor(context=self.context)
+        driver_executor.add_node(self.driver.node)
+        self._executors = [node_executor, driver_executor]
+        for executor in self._executors:
+            thread = threading.Thread(target=executor.spin, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        _wait_for_graph(self.ea_nav, self.driver)
+        return self.ea_nav
+
+    def close(self) -> list:
+        """Stop the node, shut everything down; returns what the driver recorded."""
+        if self.ea_nav is not None:
+            self.ea_nav.stop()
+        for executor in self._executors:
+            executor.shutdown(timeout_sec=2.0)
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        for executor in self._executors:
+            shutdown_executor(executor)
+        recorded = list(self.driver.recorded) if self.driver is not None else []
+        if self.driver is not None:
+            self.driver.node.destroy_node()
+        if self.ea_nav is not None:
+            self.ea_nav.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+        return recorded
 
 
 def _wait_for_graph(ea_nav: EANavNode, driver: _Driver) -> None:
@@ -318,7 +337,7 @@ def _wait_for_graph(ea_nav: EANavNode, driver: _Driver) -> None:
         (f'ea_nav -> recorder {p.topic_name}', p) for p in ea_nav.output_publishers.values()
     ]
     for what, publisher in needed:
-        if not _wait(
+        if not wait_until(
             lambda p=publisher: p.get_subscription_count() > 0, _DISCOVERY_TIMEOUT_S, poll_s=0.01
         ):
             raise ReplayError(
@@ -351,13 +370,13 @@ def _run_deterministic(ea_nav: EANavNode, driver: _Driver, messages) -> None:
             index += 1
         driver.set_clock(tick_time)
         ticks_done += 1
-        if not _wait(lambda n=ticks_done: ea_nav.tick_count >= n, _TICK_TIMEOUT_S):
+        if not wait_until(lambda n=ticks_done: ea_nav.tick_count >= n, _TICK_TIMEOUT_S):
             raise ReplayError(
                 f'the node did not tick at sim time {tick_time * 1e-9:.3f} s '
                 f'within {_TICK_TIMEOUT_S} s'
             )
         published = ea_nav.commands_published
-        if not _wait(
+        if not wait_until(
             lambda n=published: driver.count('cmd_vel') >= n and driver.count('diagnostics') >= n,
             5.0,
         ):
@@ -381,7 +400,7 @@ def _publish_acked(ea_nav: EANavNode, driver: _Driver, counted: dict[str, str], 
     before = ea_nav.received_count(relative)
     for _ in range(_ACK_TRIES):
         publisher.publish(msg)
-        if _wait(lambda: ea_nav.received_count(relative) > before, _ACK_TIMEOUT_S):
+        if wait_until(lambda: ea_nav.received_count(relative) > before, _ACK_TIMEOUT_S):
             return
     raise ReplayError(f'the node did not receive a message on {resolved} after {_ACK_TRIES} tries')
 
@@ -424,7 +443,8 @@ def _collect(result: ReplayResult, recorded, driver: _Driver | None) -> None:
 
 
 def _write_outputs(out: Path, recorded, bag_path: Path) -> None:
-    with BagWriter(out, custom_data={'ea_nav.replay_of': str(bag_path)}) as writer:
+    custom = bag_metadata('ea_nav_ros.replay', replay_of=bag_path)
+    with BagWriter(out, custom_data=custom) as writer:
         for stamp_ns, _, topic, msgtype, data in sorted(recorded):
             writer.write_raw(topic, msgtype, int(stamp_ns), data)
 
@@ -469,7 +489,7 @@ def _bag_robot(bag_dir: Path) -> str | None:
         custom = info['rosbag2_bagfile_information'].get('custom_data') or {}
     except (OSError, KeyError, TypeError, AttributeError, yaml.YAMLError):
         return None
-    robot = custom.get('ea_nav.robot')
+    robot = custom.get(f'{METADATA_PREFIX}robot')
     return str(robot) if robot else None
 
 

@@ -1,7 +1,8 @@
 """ea_nav_sim_bridge: a simulated robot driver, so the navigation node cannot tell it from a robot.
 
 Node ``ea_nav_sim_bridge`` runs one ``ea_nav_core.sim`` world with one body (``SimRig``) and
-publishes the DESIGN topics under their relative names (remappable):
+publishes the node's input topics (docs/DESIGN.md; names in ``msg_adapters.topics``) under their
+relative names (remappable). Parameters: ``ea_nav_ros.sim_bridge_params``.
 
 | topic | type | rate |
 |---|---|---|
@@ -46,140 +47,39 @@ import time
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 
-from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
-from ea_nav_core.sim import WORLD_KINDS
-from ea_nav_ros import sim_rig
-from ea_nav_ros.events import QUIET_PUB, QUIET_SUB
-from ea_nav_ros.params import embodiment_descriptors
-from ea_nav_ros.sim_rig import RigConfig, SimRig, goal_message, sensor_messages
+from ea_nav_ros.qos import LATCHED, QUIET_PUB, QUIET_SUB
+from ea_nav_ros.sim_bridge_params import declare_bridge_parameters, rig_config
+from ea_nav_ros.sim_rig import SimRig, goal_message, sensor_messages
+from ea_nav_ros.sim_time import use_quiet_time_source
+from ea_nav_ros.spinning import spin, startup_failed
+from msg_adapters import builders
+from msg_adapters.stamps import NS_PER_S
+from msg_adapters.topics import (
+    SIM_BRIDGE_NODE_NAME,
+    TOPIC_CAMERA_INFO,
+    TOPIC_CLOCK,
+    TOPIC_CMD_VEL,
+    TOPIC_DEPTH,
+    TOPIC_GOAL,
+    TOPIC_ODOM,
+    TOPIC_RGB,
+    TOPIC_SIM_STATUS,
+)
 
 __all__ = ['NODE_NAME', 'SimBridge', 'main']
 
-NODE_NAME = 'ea_nav_sim_bridge'
+NODE_NAME = SIM_BRIDGE_NODE_NAME
 TIMER_PERIOD_S = 0.005  # wall period of the stepping timer; each call catches up on sim time
 MAX_CATCH_UP_S = 0.25  # sim time stepped per timer call at most (a stalled process resyncs)
-_NS = 1_000_000_000
-
-
-def _double(description: str, low: float, high: float, read_only: bool = True):
-    return ParameterDescriptor(
-        description=description,
-        type=ParameterType.PARAMETER_DOUBLE,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)],
-        read_only=read_only,
-    )
-
-
-def _int(description: str, low: int, high: int):
-    return ParameterDescriptor(
-        description=description,
-        type=ParameterType.PARAMETER_INTEGER,
-        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)],
-        read_only=True,
-    )
-
-
-def _plain(description: str, kind: int, read_only: bool = True):
-    return ParameterDescriptor(description=description, type=kind, read_only=read_only)
-
-
-def _parameters(robot: str) -> dict:
-    """name -> (default, descriptor); the embodiment defaults come from ``robot``."""
-    body = robot_profile(robot).embodiment
-    return {
-        'world': (
-            'gap',
-            _plain(f'World kind: one of {list(WORLD_KINDS)}.', ParameterType.PARAMETER_STRING),
-        ),
-        'seed': (0, _int('World seed (same seed, same world).', 0, 2**31 - 1)),
-        'body_scale': (
-            1.0,
-            _double('Multiplies embodiment length and width (Body+ 1.5, Body++ 2.0).', 0.1, 5.0),
-        ),
-        **embodiment_descriptors(body, read_only=True),
-        'image_width': (64, _int('Camera image width [px].', 8, 1280)),
-        'image_height': (64, _int('Camera image height [px].', 8, 960)),
-        'hfov_deg': (
-            87.0,
-            _double('Horizontal field of view [deg] (D435 depth: 87).', 10.0, 170.0),
-        ),
-        'camera_rate_hz': (15, _int('RGB, depth and camera info rate [Hz] (sim time).', 1, 60)),
-        'odom_rate_hz': (30, _int('Odometry rate [Hz] (sim time).', 1, 200)),
-        'depth_noise_per_m': (0.0, _double('Depth noise sigma = this * z^2 [m].', 0.0, 0.1)),
-        'depth_dropout': (0.0, _double('Probability a depth pixel is invalid.', 0.0, 0.99)),
-        'odometry_drift': (
-            False,
-            _plain('Wheel-odometry drift on.', ParameterType.PARAMETER_BOOL),
-        ),
-        'goal_tolerance': (0.25, _double('Arrival radius around the goal [m].', 0.01, 10.0)),
-        'publish_clock': (
-            True,
-            _plain('Own sim time: publish /clock.', ParameterType.PARAMETER_BOOL),
-        ),
-        'real_time_factor': (
-            1.0,
-            _double(
-                'Sim seconds per wall second with publish_clock; 0: as fast as possible.',
-                0.0,
-                100.0,
-            ),
-        ),
-        'lockstep': (
-            False,
-            _plain(
-                'Wait for a cmd_vel at every control period of sim time.',
-                ParameterType.PARAMETER_BOOL,
-            ),
-        ),
-        'wait_for_controller': (
-            False,
-            ParameterDescriptor(
-                description='Hold sim time at 0 until something publishes cmd_vel.',
-                type=ParameterType.PARAMETER_BOOL,
-                read_only=True,
-            ),
-        ),
-        'control_period_s': (
-            0.1,
-            _double('Controller period [s] of sim time that lockstep waits on.', 0.005, 10.0),
-        ),
-        'lockstep_timeout_s': (
-            1.0,
-            _double('Longest wall wait [s] for a cmd_vel in lockstep.', 0.01, 60.0),
-        ),
-        'cmd_vel_stamped': (
-            False,
-            _plain(
-                'Subscribe geometry_msgs/TwistStamped on cmd_vel.', ParameterType.PARAMETER_BOOL
-            ),
-        ),
-        'cmd_vel_timeout_s': (
-            0.5,
-            _double(
-                'A cmd_vel older than this [s of sim time] is replaced by zero.',
-                0.01,
-                60.0,
-                read_only=False,
-            ),
-        ),
-        'status_rate_hz': (2.0, _double('~/status messages per sim second.', 0.1, 50.0)),
-    }
 
 
 class SimBridge(Node):
@@ -187,62 +87,11 @@ class SimBridge(Node):
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
-        robot = self.declare_parameter(
-            'robot',
-            'turtlebot4',
-            _plain(
-                f'Robot profile: one of {sorted(ROBOT_PROFILES)}.', ParameterType.PARAMETER_STRING
-            ),
-        ).value
-        if robot not in ROBOT_PROFILES:
-            raise ValueError(
-                f'parameter robot: unknown robot {robot!r}; choose one of {sorted(ROBOT_PROFILES)}'
-            )
-        values = {'robot': robot}
-        for name, (default, descriptor) in _parameters(robot).items():
-            values[name] = self.declare_parameter(name, default, descriptor).value
-        world = values['world']
-        if world not in WORLD_KINDS:
-            raise ValueError(f'parameter world: {world!r} is unknown; choose one of {WORLD_KINDS}')
-        scale = float(values['body_scale'])
-        body = Embodiment(
-            float(values['embodiment.length']) * scale,
-            float(values['embodiment.width']) * scale,
-            float(values['embodiment.height']),
-            float(values['embodiment.max_traversable_height']),
-        )
-        self.rig_config = RigConfig(
-            world=world,
-            seed=int(values['seed']),
-            robot=robot,
-            embodiment=tuple(float(v) for v in body.as_vector()),
-            image_width=int(values['image_width']),
-            image_height=int(values['image_height']),
-            hfov_deg=float(values['hfov_deg']),
-            camera_rate_hz=int(values['camera_rate_hz']),
-            odom_rate_hz=int(values['odom_rate_hz']),
-            depth_noise_per_m=float(values['depth_noise_per_m']),
-            depth_dropout=float(values['depth_dropout']),
-            odometry_drift=bool(values['odometry_drift']),
-            goal_tolerance_m=float(values['goal_tolerance']),
-        )
+        use_quiet_time_source(self)  # if use_sim_time is set: no busy /clock subscription
+        values = declare_bridge_parameters(self)
+        self.rig_config = rig_config(values)
         self.rig = SimRig(self.rig_config)
-        self._publish_clock = bool(values['publish_clock'])
-        self._rtf = float(values['real_time_factor'])
-        self._lockstep = bool(values['lockstep'])
-        self._holding = bool(values['wait_for_controller'])
-        self._last_hold_publish_s = -math.inf
-        self._control_period_ns = int(round(float(values['control_period_s']) * _NS))
-        self._lockstep_timeout_s = float(values['lockstep_timeout_s'])
-        self._status_period_ns = int(_NS / float(values['status_rate_hz']))
-        self._base_dt_ns = _NS / self.rig.base_rate_hz
-        if not self._publish_clock and self._rtf != 1.0:
-            self.get_logger().warn(
-                f'parameter real_time_factor {self._rtf} ignored: without publish_clock the '
-                'simulation runs at wall speed (1.0)'
-            )
-            self._rtf = 1.0
-
+        self._set_timing(values)
         self._lock = threading.Lock()
         self._cmd = (0.0, 0.0)
         self._cmd_sim_ns: int | None = None  # sim time the last cmd_vel arrived at
@@ -261,64 +110,76 @@ class SimBridge(Node):
         self.events_published = 0
         self._paused = False
 
-        sensor = qos_profile_sensor_data
-        self._pubs = {
-            sim_rig.TOPIC_RGB: self.create_publisher(
-                Image, sim_rig.TOPIC_RGB, sensor, **QUIET_PUB
-            ),
-            sim_rig.TOPIC_DEPTH: self.create_publisher(
-                Image, sim_rig.TOPIC_DEPTH, sensor, **QUIET_PUB
-            ),
-            sim_rig.TOPIC_CAMERA_INFO: self.create_publisher(
-                CameraInfo, sim_rig.TOPIC_CAMERA_INFO, sensor, **QUIET_PUB
-            ),
-            sim_rig.TOPIC_ODOM: self.create_publisher(
-                Odometry, sim_rig.TOPIC_ODOM, sensor, **QUIET_PUB
-            ),
-        }
-        latched = QoSProfile(
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
-        self._goal_pub = self.create_publisher(
-            PoseStamped, sim_rig.TOPIC_GOAL, latched, **QUIET_PUB
-        )
-        self._clock_pub = (
-            self.create_publisher(ClockMsg, '/clock', 10, **QUIET_PUB)
-            if self._publish_clock
-            else None
-        )
-        self._status_pub = self.create_publisher(String, '~/status', 10, **QUIET_PUB)
+        self._create_publishers()
         cmd_type = TwistStamped if bool(values['cmd_vel_stamped']) else Twist
-        self._cmd_group = MutuallyExclusiveCallbackGroup()
-        self._step_group = MutuallyExclusiveCallbackGroup()
         self.create_subscription(
             cmd_type,
-            sim_rig.TOPIC_CMD_VEL,
+            TOPIC_CMD_VEL,
             self._on_cmd_vel,
             10,
-            callback_group=self._cmd_group,
+            callback_group=MutuallyExclusiveCallbackGroup(),
             **QUIET_SUB,
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._cmd_timeout_ns = int(float(values['cmd_vel_timeout_s']) * _NS)
         # Stepping runs on the steady clock: with use_sim_time a ROS-time timer would wait for
         # the /clock this node itself publishes.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(
-            TIMER_PERIOD_S, self._on_timer, callback_group=self._step_group, clock=self._steady
+            TIMER_PERIOD_S,
+            self._on_timer,
+            callback_group=MutuallyExclusiveCallbackGroup(),
+            clock=self._steady,
         )
         self._publish_event(self.rig.initial_event())
         self._publish_goal()
+        self.get_logger().info(self._ready_line())
+
+    def _set_timing(self, values: dict) -> None:
+        """Sim time against wall time: rates, lockstep and the cmd_vel timeout."""
+        self._publish_clock = bool(values['publish_clock'])
+        self._rtf = float(values['real_time_factor'])
+        self._lockstep = bool(values['lockstep'])
+        self._holding = bool(values['wait_for_controller'])
+        self._last_hold_publish_s = -math.inf
+        self._control_period_ns = int(round(float(values['control_period_s']) * NS_PER_S))
+        self._lockstep_timeout_s = float(values['lockstep_timeout_s'])
+        self._status_period_ns = int(NS_PER_S / float(values['status_rate_hz']))
+        self._base_dt_ns = NS_PER_S / self.rig.base_rate_hz
+        self._cmd_timeout_ns = int(float(values['cmd_vel_timeout_s']) * NS_PER_S)
+        if not self._publish_clock and self._rtf != 1.0:
+            self.get_logger().warn(
+                f'parameter real_time_factor {self._rtf} ignored: without publish_clock the '
+                'simulation runs at wall speed (1.0)'
+            )
+            self._rtf = 1.0
+
+    def _create_publishers(self) -> None:
+        sensor = qos_profile_sensor_data
+        self._pubs = {
+            topic: self.create_publisher(msg_type, topic, sensor, **QUIET_PUB)
+            for topic, msg_type in (
+                (TOPIC_RGB, Image),
+                (TOPIC_DEPTH, Image),
+                (TOPIC_CAMERA_INFO, CameraInfo),
+                (TOPIC_ODOM, Odometry),
+            )
+        }
+        self._goal_pub = self.create_publisher(PoseStamped, TOPIC_GOAL, LATCHED, **QUIET_PUB)
+        self._clock_pub = (
+            self.create_publisher(ClockMsg, TOPIC_CLOCK, 10, **QUIET_PUB)
+            if self._publish_clock
+            else None
+        )
+        self._status_pub = self.create_publisher(String, TOPIC_SIM_STATUS, 10, **QUIET_PUB)
+
+    def _ready_line(self) -> str:
         e, cfg = self.rig.profile.embodiment, self.rig_config
         speed = 'max' if self._rtf == 0.0 else f'{self._rtf:g}x'
-        self.get_logger().info(
-            f'sim bridge: world {world} seed {self.rig_config.seed}, robot {robot} body '
+        return (
+            f'sim bridge: world {cfg.world} seed {cfg.seed}, robot {cfg.robot} body '
             f'L={e.length:.3f} W={e.width:.3f} H={e.height:.3f} '
             f'P_max={e.max_traversable_height:.3f} m, camera {cfg.image_width}x{cfg.image_height} '
-            f'at '
-            f'{self.rig_config.camera_rate_hz} Hz, odom {self.rig_config.odom_rate_hz} Hz, '
+            f'at {cfg.camera_rate_hz} Hz, odom {cfg.odom_rate_hz} Hz, '
             f'physics {self.rig.base_rate_hz} Hz, '
             + (f'sim time on /clock at {speed}' if self._publish_clock else 'wall time')
             + (', lockstep' if self._lockstep else '')
@@ -329,7 +190,7 @@ class SimBridge(Node):
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         for p in parameters:
             if p.name == 'cmd_vel_timeout_s':
-                self._cmd_timeout_ns = int(float(p.value) * _NS)
+                self._cmd_timeout_ns = int(float(p.value) * NS_PER_S)
         return SetParametersResult(successful=True)
 
     def _on_cmd_vel(self, msg) -> None:
@@ -365,7 +226,7 @@ class SimBridge(Node):
             if not answered:
                 self.get_logger().warn(
                     f'lockstep: no cmd_vel within {self._lockstep_timeout_s:.2f} s for the '
-                    f'tick at {self.rig.now_ns / _NS:.3f} s sim time; going on with the last '
+                    f'tick at {self.rig.now_ns / NS_PER_S:.3f} s sim time; going on with the last '
                     'command',
                     throttle_duration_sec=5.0,
                 )
@@ -383,14 +244,14 @@ class SimBridge(Node):
         elapsed = 0.0 if self._last_wall_s is None else now - self._last_wall_s
         self._last_wall_s = now
         if self._rtf == 0.0:
-            self._sim_debt_ns = MAX_CATCH_UP_S * _NS
+            self._sim_debt_ns = MAX_CATCH_UP_S * NS_PER_S
         else:
             self._sim_debt_ns = min(
-                self._sim_debt_ns + elapsed * self._rtf * _NS, MAX_CATCH_UP_S * _NS
+                self._sim_debt_ns + elapsed * self._rtf * NS_PER_S, MAX_CATCH_UP_S * NS_PER_S
             )
         self._check_goal_subscribers()
         if self._holding:
-            if self.count_publishers(sim_rig.TOPIC_CMD_VEL) == 0:
+            if self.count_publishers(TOPIC_CMD_VEL) == 0:
                 if now - self._last_hold_publish_s > 0.5:  # keep late subscribers fed
                     self._last_hold_publish_s = now
                     self._publish_event(self.rig.initial_event())
@@ -418,7 +279,7 @@ class SimBridge(Node):
         if (
             self._lockstep
             and rig.now_ns >= self._next_tick_ns
-            and self.count_publishers(sim_rig.TOPIC_CMD_VEL) > 0
+            and self.count_publishers(TOPIC_CMD_VEL) > 0
         ):
             with self._lock:
                 self._wait_cmd_count = self.cmd_count
@@ -443,13 +304,13 @@ class SimBridge(Node):
             x, y = rig.collision_points[-1]
             self.get_logger().warn(
                 f'collision {rig.collision_events} at ({x:.2f}, {y:.2f}) m, sim time '
-                f'{rig.now_ns / _NS:.2f} s: the move was rejected, the body stopped'
+                f'{rig.now_ns / NS_PER_S:.2f} s: the move was rejected, the body stopped'
             )
             note = 'collision'
         if rig.arrival_ns is not None and not self._arrival_logged:
             self._arrival_logged = True
             self.get_logger().info(
-                f'arrived at the goal after {rig.arrival_ns / _NS:.2f} s sim time, '
+                f'arrived at the goal after {rig.arrival_ns / NS_PER_S:.2f} s sim time, '
                 f'{rig.path_length_m:.2f} m driven, {rig.collision_events} collision(s)'
             )
             note = 'arrived'
@@ -460,9 +321,7 @@ class SimBridge(Node):
 
     def _publish_clock_ns(self, stamp_ns: int) -> None:
         if self._clock_pub is not None:
-            clock = ClockMsg()
-            clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, _NS)
-            self._clock_pub.publish(clock)
+            self._clock_pub.publish(ClockMsg(clock=builders.ns_to_stamp(stamp_ns)))
 
     def _check_goal_subscribers(self) -> None:
         """Re-send the goal when a subscriber appears (volatile ones miss the latched one)."""
@@ -479,7 +338,7 @@ class SimBridge(Node):
         x, y, yaw = rig.sim.pose
         gx, gy = rig.goal
         return {
-            'sim_time_s': rig.now_ns / _NS,
+            'sim_time_s': rig.now_ns / NS_PER_S,
             'world': self.rig_config.world,
             'seed': self.rig_config.seed,
             'robot': self.rig_config.robot,
@@ -488,7 +347,7 @@ class SimBridge(Node):
             'goal': [gx, gy],
             'distance_to_goal_m': math.hypot(gx - x, gy - y),
             'arrived': rig.arrival_ns is not None,
-            'arrival_time_s': None if rig.arrival_ns is None else rig.arrival_ns / _NS,
+            'arrival_time_s': None if rig.arrival_ns is None else rig.arrival_ns / NS_PER_S,
             'collisions': rig.collision_events,
             'collision_steps': rig.collisions,
             'collided': self._collided_in_period,
@@ -509,20 +368,8 @@ def main(args=None) -> int:
     try:
         node = SimBridge()
     except Exception as exc:  # ValueError or rclpy's parameter exceptions: one line, exit 1
-        print(f'ea_nav_sim_bridge: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = MultiThreadedExecutor(num_threads=2)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        return startup_failed(NODE_NAME, exc)
+    return spin(node, num_threads=2)
 
 
 if __name__ == '__main__':

@@ -2,7 +2,8 @@
 
 Shared by the sim bridge node (rclpy messages, ``types=None``) and the bag recorder (rosbags
 messages, ``types=<Typestore>``): both call :meth:`SimRig.advance` and turn the returned
-:class:`SensorEvent` into the DESIGN topics with :func:`sensor_messages`.
+:class:`SensorEvent` into the node's input topics (docs/DESIGN.md, ``msg_adapters.topics``) with
+:func:`sensor_messages`.
 
 Time: sim time in integer nanoseconds from 0 at reset. The physics steps at a base rate that
 both the camera and the odometry rate divide (their least common multiple, so 15 Hz camera and
@@ -21,45 +22,39 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ea_nav_core.control import DEFAULT_GOAL_TOLERANCE_M
 from ea_nav_core.embodiment import Embodiment, RobotProfile, robot_profile
 from ea_nav_core.sim import CameraConfig, OdometryDrift, Simulator, make_world
 from ea_nav_core.sim.worlds import World
 from msg_adapters import builders
+from msg_adapters.bags import bag_metadata
+from msg_adapters.stamps import NS_PER_S
+from msg_adapters.topics import (
+    BASE_FRAME,
+    COLOR_FRAME,
+    DEPTH_FRAME,
+    ODOM_FRAME,
+    TOPIC_CAMERA_INFO,
+    TOPIC_DEPTH,
+    TOPIC_ODOM,
+    TOPIC_RGB,
+)
 
 __all__ = [
-    'TOPIC_RGB',
-    'TOPIC_DEPTH',
-    'TOPIC_CAMERA_INFO',
-    'TOPIC_ODOM',
-    'TOPIC_GOAL',
-    'TOPIC_CMD_VEL',
-    'ODOM_FRAME',
-    'BASE_FRAME',
     'CONTACT_MERGE_S',
-    'COLOR_FRAME',
-    'DEPTH_FRAME',
+    'DEFAULT_RIG',
     'MAX_BASE_RATE_HZ',
     'RigConfig',
     'SensorEvent',
     'SimRig',
+    'episode_metadata',
     'goal_message',
     'robot_with_body',
     'sensor_messages',
 ]
 
-TOPIC_RGB = 'camera/color/image_raw'
-TOPIC_DEPTH = 'camera/depth/image_rect_raw'
-TOPIC_CAMERA_INFO = 'camera/color/camera_info'
-TOPIC_ODOM = 'odom'
-TOPIC_GOAL = 'goal_pose'
-TOPIC_CMD_VEL = 'cmd_vel'
-ODOM_FRAME = 'odom'
-BASE_FRAME = 'base_link'
-COLOR_FRAME = 'camera_color_optical_frame'
-DEPTH_FRAME = 'camera_depth_optical_frame'
 MAX_BASE_RATE_HZ = 600  # physics steps per sim second at most (lcm of the two sensor rates)
 CONTACT_MERGE_S = 0.5  # rejected moves closer together than this are one contact (pushing)
-_NS = 1_000_000_000
 
 
 @dataclass(frozen=True)
@@ -83,7 +78,7 @@ class RigConfig:
     depth_noise_per_m: float = 0.0  # sigma_z = this * z^2 [m]; about 0.003 for a D435
     depth_dropout: float = 0.0  # probability a depth pixel is invalid
     odometry_drift: bool = False
-    goal_tolerance_m: float = 0.25
+    goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M
 
     def __post_init__(self) -> None:
         for name in ('camera_rate_hz', 'odom_rate_hz'):
@@ -107,6 +102,9 @@ class RigConfig:
         """The robot's profile (limits, camera mount) with the configured body."""
         body = None if self.embodiment is None else Embodiment(*self.embodiment)
         return robot_with_body(self.robot, self.body_scale, body)
+
+
+DEFAULT_RIG = RigConfig()  # the defaults of the sim bridge, the recorder and the demo
 
 
 def robot_with_body(robot: str, scale: float = 1.0, body: Embodiment | None = None):
@@ -186,7 +184,7 @@ class SimRig:
     @property
     def now_ns(self) -> int:
         """Sim time of the current state [ns]."""
-        return self.step_index * _NS // self.base_rate_hz
+        return self.step_index * NS_PER_S // self.base_rate_hz
 
     @property
     def goal(self) -> tuple[float, float]:
@@ -216,7 +214,7 @@ class SimRig:
         if result.collided:
             self.collisions += 1
             last = self._last_collision_ns
-            if last is None or self.now_ns - last > CONTACT_MERGE_S * _NS:
+            if last is None or self.now_ns - last > CONTACT_MERGE_S * NS_PER_S:
                 self.collision_events += 1
                 self.collision_points.append((result.pose[0], result.pose[1]))
             self._last_collision_ns = self.now_ns
@@ -278,3 +276,14 @@ def goal_message(rig: SimRig, stamp_ns: int, types=None):
     """geometry_msgs/PoseStamped of the world's goal in the odom frame (heading 0)."""
     gx, gy = rig.goal
     return builders.pose_stamped(gx, gy, 0.0, stamp_ns, ODOM_FRAME, types=types)
+
+
+def episode_metadata(
+    generator: str, world: str, seed: int, robot: str, body: Embodiment, **extra
+) -> dict[str, str]:
+    """A simulated episode's bag custom_data: world, seed, robot (``ea-nav-replay`` picks its
+    config by it), ``embodiment_m`` [L W H P_max], then ``extra``."""
+    body_m = ' '.join(f'{v:.4f}' for v in body.as_vector())
+    return bag_metadata(
+        generator, world=world, seed=seed, robot=robot, embodiment_m=body_m, **extra
+    )

@@ -13,6 +13,7 @@ from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
+from msg_adapters.topics import NODE_NAME  # the node name the config files are keyed by
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -26,7 +27,7 @@ def generate_launch_description() -> LaunchDescription:
         return Node(
             package='ea_nav',
             executable='ea_nav_node',
-            name='ea_nav',
+            name=NODE_NAME,
             output='screen',
             emulate_tty=True,
             parameters=[params_file, {'use_sim_time': use_sim_time}, *extra_parameters],

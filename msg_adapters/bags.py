@@ -39,14 +39,21 @@ from msg_adapters.bag_mcap_stream import (
 )
 
 __all__ = [
+    'BAG_EPOCH_NS',
+    'METADATA_PREFIX',
     'BagDamagedError',
     'BagError',
     'BagReader',
     'BagWriter',
+    'bag_metadata',
     'jazzy_typestore',
     'open_bag',
 ]
 
+# Log time of sim time 0 in the recordings this package makes (synthetic bag, recorder, demo):
+# fixed, so the same command writes the same bag. 2025-06-15 15:06:40 UTC.
+BAG_EPOCH_NS = 1_750_000_000_000_000_000
+METADATA_PREFIX = 'ea_nav.'  # metadata.yaml custom_data keys this package writes and reads
 _IDL_SEPARATOR = '=' * 80 + '\n'
 
 
@@ -81,6 +88,15 @@ class BagDamagedError(BagError):
 def jazzy_typestore() -> Typestore:
     """A fresh rosbags typestore with the ROS 2 Jazzy message definitions."""
     return get_typestore(Stores.ROS2_JAZZY)
+
+
+def bag_metadata(generator: str, **values) -> dict[str, str]:
+    """custom_data for a bag this package writes: ``ea_nav.generator`` (the module that made it)
+    and ``ea_nav.<name>`` = ``str(value)`` for each of ``values``, in that order."""
+    return {
+        f'{METADATA_PREFIX}generator': generator,
+        **{f'{METADATA_PREFIX}{name}': str(value) for name, value in values.items()},
+    }
 
 
 def _normalise_topic(topic: str) -> str:

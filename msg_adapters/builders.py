@@ -1,10 +1,11 @@
-"""numpy -> ROS messages, for the node and the bag recorder.
+"""numpy -> ROS messages, for the node, the sim bridge, the bag recorder and synthetic bags.
 
 Every builder takes ``types``: None for rclpy message classes, or a rosbags Typestore for
 rosbags dataclasses (what ``Typestore.serialize_cdr`` writes to a bag). All of them go
 through :func:`msg_adapters.factory.new_message`, so both kinds are built by the same code.
-Stamps are integer nanoseconds; frames are named by the caller (e.g. ``camera_color_optical``,
-``odom``, ``base_link``).
+Stamps are integer nanoseconds; frames are named by the caller (``msg_adapters.topics`` holds
+the package's frame names). Sensors: images, depth, camera info, odometry. Commands and plans:
+Twist(Stamped), PoseStamped, Path. Visualisation and health: Marker(Array), DiagnosticArray.
 """
 
 import math
@@ -17,17 +18,24 @@ from msg_adapters.errors import AdapterError
 from msg_adapters.factory import byte_sequence, float64_sequence, new_message
 from msg_adapters.poses import yaw_to_quaternion
 from msg_adapters.stamps import ns_to_stamp, stamp_to_ns
+from msg_adapters.topics import BASE_FRAME, ODOM_FRAME
 
 __all__ = [
     'depth_to_compressed_depth',
     'depth_to_image',
+    'diagnostic_array',
+    'diagnostic_status',
     'intrinsics_to_camera_info',
+    'line_strip_marker',
+    'marker_array',
     'ns_to_stamp',
     'odometry',
     'path_msg',
+    'path_yaws',
     'pose_stamped',
     'rgb_to_compressed',
     'rgb_to_image',
+    'sphere_list_marker',
     'stamp_to_ns',
     'twist',
     'twist_stamped',
@@ -77,14 +85,23 @@ def _check_depth(depth_m) -> np.ndarray:
     return depth
 
 
+def _sized(types, msgtype: str, stamp_ns, frame_id, height, width, **fields):
+    """An Image or CameraInfo: a header, height and width [px], and ``fields``."""
+    header = _header(types, stamp_ns, frame_id)
+    return new_message(
+        types, msgtype, header=header, height=int(height), width=int(width), **fields
+    )
+
+
 def _image(types, stamp_ns, frame_id, encoding: str, pixels: np.ndarray):
     height, width = pixels.shape[:2]
-    return new_message(
+    return _sized(
         types,
         'sensor_msgs/msg/Image',
-        header=_header(types, stamp_ns, frame_id),
-        height=int(height),
-        width=int(width),
+        stamp_ns,
+        frame_id,
+        height,
+        width,
         encoding=encoding,
         is_bigendian=0,
         step=int(pixels.nbytes // height),
@@ -195,12 +212,13 @@ def intrinsics_to_camera_info(
         raise AdapterError(f'K: expected a finite (3, 3) matrix with fx, fy > 0, found {K}')
     projection = np.zeros((3, 4))
     projection[:, :3] = K
-    return new_message(
+    return _sized(
         types,
         'sensor_msgs/msg/CameraInfo',
-        header=_header(types, stamp_ns, frame_id),
-        height=int(height),
-        width=int(width),
+        stamp_ns,
+        frame_id,
+        height,
+        width,
         distortion_model='plumb_bob',
         d=float64_sequence(types, np.zeros(5)),
         k=K.reshape(9).copy(),
@@ -274,21 +292,33 @@ def path_yaws(waypoints_xy: np.ndarray) -> np.ndarray:
     return np.append(filled, filled[-1])
 
 
-def path_msg(waypoints_xy, stamp_ns: int, frame_id: str, types=None):
-    """nav_msgs/Path through (N, 2) waypoints [m] in `frame_id`, yaw along the path."""
-    points = np.asarray(waypoints_xy, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 2 or not np.all(np.isfinite(points)):
-        raise AdapterError(
-            f'waypoints_xy: expected finite (N, 2) metres, found shape {points.shape}'
-        )
-    yaws = path_yaws(points)
+def path_msg(waypoints_xy, stamp_ns: int, frame_id: str, types=None, *, start_xy=None):
+    """nav_msgs/Path through (N, 2) waypoints [m] in `frame_id`, yaw along the path.
+
+    Without ``start_xy`` each pose heads to the next waypoint (:func:`path_yaws`). With it (the
+    point the path leaves from, not itself a pose: the robot at (0, 0) for a plan in the base
+    frame) each pose heads the way it was reached: from ``start_xy`` for the first.
+    """
+    points = _waypoints(waypoints_xy, 'waypoints_xy')
+    if start_xy is None:
+        yaws = path_yaws(points)
+    else:
+        start = _waypoints(np.reshape(np.asarray(start_xy, dtype=np.float64), (1, -1)), 'start_xy')
+        yaws = path_yaws(np.concatenate([start, points]))[:-1]
     poses = [
         pose_stamped(x, y, yaw, stamp_ns, frame_id, types)
-        for (x, y), yaw in zip(points.tolist(), yaws.tolist())
+        for (x, y), yaw in zip(points.tolist(), yaws.tolist(), strict=True)
     ]
     return new_message(
         types, 'nav_msgs/msg/Path', header=_header(types, stamp_ns, frame_id), poses=poses
     )
+
+
+def _waypoints(waypoints_xy, name: str) -> np.ndarray:
+    points = np.asarray(waypoints_xy, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 2 or not np.all(np.isfinite(points)):
+        raise AdapterError(f'{name}: expected finite (N, 2) metres, found shape {points.shape}')
+    return points
 
 
 def odometry(
@@ -298,22 +328,152 @@ def odometry(
     v: float,
     w: float,
     stamp_ns: int,
-    frame_id: str = 'odom',
-    child_frame_id: str = 'base_link',
+    frame_id: str = ODOM_FRAME,
+    child_frame_id: str = BASE_FRAME,
     types=None,
+    *,
+    covariance=None,
 ):
-    """nav_msgs/Odometry: pose (x, y, yaw) in `frame_id`, twist (v, w) in `child_frame_id`."""
+    """nav_msgs/Odometry: pose (x, y, yaw) in `frame_id`, twist (v, w) in `child_frame_id`.
+
+    ``covariance``: 36 values (row-major 6 x 6) for both the pose and the twist; zeros if None.
+    """
     if not isinstance(child_frame_id, str):
         raise AdapterError(f'child_frame_id: expected a string, found {child_frame_id!r}')
+    cov = np.zeros(36) if covariance is None else np.asarray(covariance, dtype=np.float64)
+    if cov.shape != (36,) or not np.all(np.isfinite(cov)):
+        raise AdapterError(f'covariance: expected 36 finite numbers, found shape {cov.shape}')
     return new_message(
         types,
         'nav_msgs/msg/Odometry',
         header=_header(types, stamp_ns, frame_id),
         child_frame_id=child_frame_id,
         pose=new_message(
-            types, 'geometry_msgs/msg/PoseWithCovariance', pose=_pose(types, x, y, yaw)
+            types,
+            'geometry_msgs/msg/PoseWithCovariance',
+            pose=_pose(types, x, y, yaw),
+            covariance=cov.copy(),
         ),
         twist=new_message(
-            types, 'geometry_msgs/msg/TwistWithCovariance', twist=twist(v, w, types)
+            types,
+            'geometry_msgs/msg/TwistWithCovariance',
+            twist=twist(v, w, types),
+            covariance=cov.copy(),
         ),
+    )
+
+
+# ---------------------------------------------------------------- visualisation and health
+def _point(types, x: float, y: float, z: float = 0.0):
+    return new_message(types, 'geometry_msgs/msg/Point', x=float(x), y=float(y), z=float(z))
+
+
+def _colour(types, rgba, name: str):
+    values = [_finite(v, name) for v in rgba]
+    if len(values) != 4 or not all(0.0 <= v <= 1.0 for v in values):
+        raise AdapterError(f'{name}: expected (r, g, b, a) in [0, 1], found {tuple(rgba)!r}')
+    r, g, b, a = values
+    return new_message(types, 'std_msgs/msg/ColorRGBA', r=r, g=g, b=b, a=a)
+
+
+def _marker(types, kind: str, points, place: tuple, **fields):
+    """A Marker of ``kind`` through ``points``; ``place``: (ns, id, stamp_ns, frame_id)."""
+    ns, marker_id, stamp_ns, frame_id = place
+    return new_message(
+        types,
+        'visualization_msgs/msg/Marker',
+        header=_header(types, stamp_ns, frame_id),
+        ns=ns,
+        id=int(marker_id),
+        type=_MARKER_TYPES[kind],
+        action=0,  # ADD
+        pose=_pose(types, 0.0, 0.0, 0.0),  # identity: the points are in `frame_id`
+        points=[_point(types, x, y) for x, y in _waypoints(points, 'points_xy').tolist()],
+        **fields,
+    )
+
+
+_MARKER_TYPES = {'line_strip': 4, 'sphere_list': 7}  # visualization_msgs/Marker constants
+
+
+def sphere_list_marker(
+    points_xy,
+    colours_rgba,
+    ns: str,
+    marker_id: int,
+    diameter_m: float,
+    stamp_ns,
+    frame_id,
+    types=None,
+):
+    """visualization_msgs/Marker SPHERE_LIST: a sphere of ``diameter_m`` at each (N, 2) point
+    [m] on z = 0 of ``frame_id``, each with its own (r, g, b, a) colour in [0, 1]."""
+    colours = [_colour(types, c, f'colours_rgba[{i}]') for i, c in enumerate(colours_rgba)]
+    if len(colours) != len(points_xy):
+        raise AdapterError(
+            f'colours_rgba: {len(colours)} colours for {len(points_xy)} points (one each)'
+        )
+    size = _finite(diameter_m, 'diameter_m')
+    scale = _vector3(types, size, size, size)
+    place = (ns, marker_id, stamp_ns, frame_id)
+    return _marker(types, 'sphere_list', points_xy, place, scale=scale, colors=colours)
+
+
+def line_strip_marker(
+    points_xy,
+    colour_rgba,
+    ns: str,
+    marker_id: int,
+    width_m: float,
+    stamp_ns,
+    frame_id,
+    types=None,
+):
+    """visualization_msgs/Marker LINE_STRIP through (N, 2) points [m] on z = 0 of
+    ``frame_id``, ``width_m`` wide, one (r, g, b, a) colour in [0, 1]."""
+    scale = _vector3(types, x=_finite(width_m, 'width_m'))
+    colour = _colour(types, colour_rgba, 'colour_rgba')
+    place = (ns, marker_id, stamp_ns, frame_id)
+    return _marker(types, 'line_strip', points_xy, place, scale=scale, color=colour)
+
+
+def marker_array(markers, types=None):
+    """visualization_msgs/MarkerArray of ``markers`` (from the marker builders)."""
+    return new_message(types, 'visualization_msgs/msg/MarkerArray', markers=list(markers))
+
+
+DIAGNOSTIC_LEVELS = (0, 1, 2, 3)  # OK, WARN, ERROR, STALE (diagnostic_msgs/DiagnosticStatus)
+
+
+def diagnostic_status(
+    level: int, name: str, message: str, values: dict, hardware_id: str = '', types=None
+):
+    """diagnostic_msgs/DiagnosticStatus; ``level`` 0 OK, 1 WARN, 2 ERROR, 3 STALE (an int or
+    an IntEnum), ``values`` key -> value, both written as strings in their order."""
+    if isinstance(level, bool) or int(level) not in DIAGNOSTIC_LEVELS:
+        raise AdapterError(f'level: expected one of {DIAGNOSTIC_LEVELS}, found {level!r}')
+    pairs = [
+        new_message(types, 'diagnostic_msgs/msg/KeyValue', key=str(k), value=str(v))
+        for k, v in values.items()
+    ]
+    return new_message(
+        types,
+        'diagnostic_msgs/msg/DiagnosticStatus',
+        # a `byte` field: rclpy takes bytes of length 1, rosbags an int
+        level=bytes([int(level)]) if types is None else int(level),
+        name=str(name),
+        message=str(message),
+        hardware_id=str(hardware_id),
+        values=pairs,
+    )
+
+
+def diagnostic_array(statuses, stamp_ns: int, types=None):
+    """diagnostic_msgs/DiagnosticArray of ``statuses`` (:func:`diagnostic_status`) at
+    ``stamp_ns``; the header frame is empty, as diagnostic aggregators expect."""
+    return new_message(
+        types,
+        'diagnostic_msgs/msg/DiagnosticArray',
+        header=_header(types, stamp_ns, ''),
+        status=list(statuses),
     )

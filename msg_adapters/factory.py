@@ -36,20 +36,19 @@ def new_message(types, msgtype: str, **fields):
 
 def byte_sequence(types, data: np.ndarray):
     """A uint8[] field value: array('B') for rclpy, a uint8 numpy array for rosbags."""
-    flat = np.ascontiguousarray(data, dtype=np.uint8).reshape(-1)
-    if types is not None:
-        return flat
-    out = array.array('B')
-    out.frombytes(memoryview(flat).cast('B'))
-    return out
+    return _sequence(types, data, np.uint8, 'B')
 
 
 def float64_sequence(types, values) -> object:
     """A float64[] (unbounded) field value: array('d') for rclpy, a numpy array for rosbags."""
-    flat = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+    return _sequence(types, values, np.float64, 'd')
+
+
+def _sequence(types, values, dtype, typecode: str):
+    flat = np.ascontiguousarray(values, dtype=dtype).reshape(-1)
     if types is not None:
         return flat
-    out = array.array('d')
+    out = array.array(typecode)
     out.frombytes(memoryview(flat).cast('B'))
     return out
 

@@ -14,13 +14,15 @@ UNIT_QUATERNION_TOLERANCE = 1e-3  # accepted | |q| - 1 |
 
 
 def yaw_to_quaternion(yaw_rad: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation by yaw_rad about z."""
+    """(x, y, z, w) of a rotation by ``yaw_rad`` [rad] about z (the one implementation: the
+    rest of the package reaches it through ``ea_nav_core.frames``)."""
     half = 0.5 * yaw_rad
     return 0.0, 0.0, math.sin(half), math.cos(half)
 
 
-def quaternion_to_yaw(x: float, y: float, z: float, w: float, label: str) -> float:
-    """Yaw [rad] in (-pi, pi] of a unit quaternion; AdapterError if it is not one."""
+def quaternion_to_yaw(x: float, y: float, z: float, w: float, label: str = 'quaternion') -> float:
+    """Yaw [rad] in (-pi, pi] of a unit quaternion (|q| within UNIT_QUATERNION_TOLERANCE of 1);
+    AdapterError (a ValueError) naming ``label`` if it is not one."""
     norm = math.hypot(x, y, z, w)
     if abs(norm - 1.0) > UNIT_QUATERNION_TOLERANCE:
         raise AdapterError(

@@ -22,15 +22,21 @@ from pathlib import Path
 
 import numpy as np
 
-from msg_adapters.bags import BagWriter, jazzy_typestore
+from msg_adapters import builders
+from msg_adapters.bags import BAG_EPOCH_NS, BagWriter, bag_metadata, jazzy_typestore
+from msg_adapters.topics import (
+    COLOR_FRAME,
+    DEPTH_FRAME,
+    ODOM_FRAME,
+    TOPIC_CAMERA_INFO,
+    TOPIC_DEPTH,
+    TOPIC_GOAL,
+    TOPIC_ODOM,
+    TOPIC_RGB,
+)
 
-RGB_TOPIC = 'camera/color/image_raw'
-DEPTH_TOPIC = 'camera/depth/image_rect_raw'
-INFO_TOPIC = 'camera/color/camera_info'
-ODOM_TOPIC = 'odom'
-GOAL_TOPIC = 'goal_pose'
-
-START_NS = 1_750_000_000_000_000_000  # fixed epoch: the same command gives the same messages
+# odometry pose and twist covariance (x, y, z, roll, pitch, yaw): a wheel base's, roughly
+ODOM_COVARIANCE = np.diag([1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-4]).reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -149,82 +155,6 @@ def render_rgbd(
     return rgb, depth_mm
 
 
-class _Messages:
-    """Tiny builders for the rosbags message classes this recording needs."""
-
-    def __init__(self, typestore) -> None:
-        self.types = typestore.types
-
-    def header(self, stamp_ns: int, frame_id: str):
-        time_cls = self.types['builtin_interfaces/msg/Time']
-        stamp = time_cls(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-        return self.types['std_msgs/msg/Header'](stamp=stamp, frame_id=frame_id)
-
-    def image(self, stamp_ns: int, frame_id: str, array: np.ndarray, encoding: str):
-        height, width = array.shape[:2]
-        data = np.ascontiguousarray(array).view(np.uint8).reshape(-1)
-        return self.types['sensor_msgs/msg/Image'](
-            header=self.header(stamp_ns, frame_id),
-            height=height,
-            width=width,
-            encoding=encoding,
-            is_bigendian=0,
-            step=data.size // height,
-            data=data,
-        )
-
-    def camera_info(self, stamp_ns: int, frame_id: str, camera: Camera):
-        k = np.array([camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1], np.float64)
-        p = np.array(
-            [camera.fx, 0, camera.cx, 0, 0, camera.fy, camera.cy, 0, 0, 0, 1, 0], np.float64
-        )
-        roi = self.types['sensor_msgs/msg/RegionOfInterest'](
-            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
-        )
-        return self.types['sensor_msgs/msg/CameraInfo'](
-            header=self.header(stamp_ns, frame_id),
-            height=camera.height,
-            width=camera.width,
-            distortion_model='plumb_bob',
-            d=np.zeros(5, np.float64),
-            k=k,
-            r=np.eye(3).reshape(-1),
-            p=p,
-            binning_x=0,
-            binning_y=0,
-            roi=roi,
-        )
-
-    def pose(self, x_m: float, y_m: float, yaw_rad: float):
-        point = self.types['geometry_msgs/msg/Point'](x=x_m, y=y_m, z=0.0)
-        quat = self.types['geometry_msgs/msg/Quaternion'](
-            x=0.0, y=0.0, z=float(np.sin(yaw_rad / 2)), w=float(np.cos(yaw_rad / 2))
-        )
-        return self.types['geometry_msgs/msg/Pose'](position=point, orientation=quat)
-
-    def odometry(self, stamp_ns: int, x_m: float, y_m: float, yaw_rad: float, v_mps: float):
-        vec = self.types['geometry_msgs/msg/Vector3']
-        twist = self.types['geometry_msgs/msg/Twist'](
-            linear=vec(x=v_mps, y=0.0, z=0.0), angular=vec(x=0.0, y=0.0, z=0.0)
-        )
-        covariance = np.diag([1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-4]).reshape(-1)
-        return self.types['nav_msgs/msg/Odometry'](
-            header=self.header(stamp_ns, 'odom'),
-            child_frame_id='base_link',
-            pose=self.types['geometry_msgs/msg/PoseWithCovariance'](
-                pose=self.pose(x_m, y_m, yaw_rad), covariance=covariance
-            ),
-            twist=self.types['geometry_msgs/msg/TwistWithCovariance'](
-                twist=twist, covariance=covariance
-            ),
-        )
-
-    def pose_stamped(self, stamp_ns: int, frame_id: str, x_m: float, y_m: float):
-        return self.types['geometry_msgs/msg/PoseStamped'](
-            header=self.header(stamp_ns, frame_id), pose=self.pose(x_m, y_m, 0.0)
-        )
-
-
 def write_corridor_bag(
     out: Path | str,
     seconds: float = 3.0,
@@ -245,39 +175,47 @@ def write_corridor_bag(
     camera = camera or Camera()
     scene = scene or Scene()
     typestore = jazzy_typestore()
-    build = _Messages(typestore)
-    events: list[tuple[int, int, str]] = [(START_NS, 0, GOAL_TOPIC)]
-    for rate, order, kind in ((odom_rate_hz, 1, ODOM_TOPIC), (camera_rate_hz, 2, 'camera')):
+    events: list[tuple[int, int, str]] = [(BAG_EPOCH_NS, 0, TOPIC_GOAL)]
+    for rate, order, kind in ((odom_rate_hz, 1, TOPIC_ODOM), (camera_rate_hz, 2, 'camera')):
         frames = round(seconds * rate)  # 3 s at 15 Hz: 45 frames, stamps k / rate
-        events += [(START_NS + round(k * 1e9 / rate), order, kind) for k in range(frames)]
+        events += [(BAG_EPOCH_NS + round(k * 1e9 / rate), order, kind) for k in range(frames)]
     events.sort()
 
-    custom = {
-        'ea_nav.generator': 'msg_adapters.synthetic_bag',
-        'ea_nav.seconds': f'{seconds:g}',
-        'ea_nav.speed_mps': f'{speed_mps:g}',
-    }
+    custom = bag_metadata(
+        'msg_adapters.synthetic_bag', seconds=f'{seconds:g}', speed_mps=f'{speed_mps:g}'
+    )
     with BagWriter(out, typestore=typestore, custom_data=custom) as writer:
         for stamp_ns, _, kind in events:
-            x_m = speed_mps * (stamp_ns - START_NS) * 1e-9
-            if kind == GOAL_TOPIC:
-                msg = build.pose_stamped(stamp_ns, 'odom', *goal_xy_m)
-                writer.write(GOAL_TOPIC, stamp_ns, msg)
-            elif kind == ODOM_TOPIC:
-                writer.write(
-                    ODOM_TOPIC, stamp_ns, build.odometry(stamp_ns, x_m, 0.0, 0.0, speed_mps)
-                )
-            else:
-                rgb, depth_mm = render_rgbd(x_m, 0.0, 0.0, camera, scene)
-                colour_frame = 'camera_color_optical_frame'
-                writer.write(RGB_TOPIC, stamp_ns, build.image(stamp_ns, colour_frame, rgb, 'rgb8'))
-                depth = build.image(stamp_ns, 'camera_depth_optical_frame', depth_mm, '16UC1')
-                writer.write(DEPTH_TOPIC, stamp_ns, depth)
-                writer.write(
-                    INFO_TOPIC, stamp_ns, build.camera_info(stamp_ns, colour_frame, camera)
-                )
+            x_m = speed_mps * (stamp_ns - BAG_EPOCH_NS) * 1e-9
+            for topic, msg in _messages(
+                kind, stamp_ns, x_m, speed_mps, goal_xy_m, camera, scene, typestore
+            ):
+                writer.write(topic, stamp_ns, msg)
         counts = dict(writer.message_counts)
     return counts
+
+
+def _messages(kind, stamp_ns, x_m, speed_mps, goal_xy_m, camera, scene, types):
+    """(topic, message) pairs of one event: the goal, an odometry message, or a camera frame
+    (RGB, 16UC1 depth, camera info) seen from (x_m, 0) heading +x."""
+    if kind == TOPIC_GOAL:
+        return [(TOPIC_GOAL, builders.pose_stamped(*goal_xy_m, 0.0, stamp_ns, ODOM_FRAME, types))]
+    if kind == TOPIC_ODOM:
+        odom = builders.odometry(
+            x_m, 0.0, 0.0, speed_mps, 0.0, stamp_ns, types=types, covariance=ODOM_COVARIANCE
+        )
+        return [(TOPIC_ODOM, odom)]
+    rgb, depth_mm = render_rgbd(x_m, 0.0, 0.0, camera, scene)
+    K = np.array([[camera.fx, 0, camera.cx], [0, camera.fy, camera.cy], [0, 0, 1]], np.float64)
+    info = builders.intrinsics_to_camera_info(
+        K, camera.width, camera.height, stamp_ns, COLOR_FRAME, types
+    )
+    depth = builders.depth_to_image(depth_mm / 1000.0, stamp_ns, DEPTH_FRAME, types=types)
+    return [
+        (TOPIC_RGB, builders.rgb_to_image(rgb, stamp_ns, COLOR_FRAME, types=types)),
+        (TOPIC_DEPTH, depth),
+        (TOPIC_CAMERA_INFO, info),
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,5 +11,5 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 40) + 60 ))}
 export RMW_IMPLEMENTATION=rmw_fastrtps_cpp
 export PYTHONHASHSEED=0
-rm -rf out/demo/run_small out/demo/run_large
+rm -rf out/demo/run_small out/demo/run_large out/demo/seed_*
 exec .venv/bin/ea-nav-demo --out out/demo "$@"

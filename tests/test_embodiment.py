@@ -14,16 +14,19 @@ def test_vector_order_and_dtype():
     assert Embodiment.from_vector(m) == Embodiment(*m.tolist())
 
 
-@pytest.mark.parametrize(('kwargs', 'field'), [
-    ({'length': -0.1}, 'length'),
-    ({'width': 0.0}, 'width'),
-    ({'height': math.nan}, 'height'),
-    ({'length': math.inf}, 'length'),
-    ({'max_traversable_height': -0.01}, 'max_traversable_height'),
-    ({'max_traversable_height': 0.5}, 'max_traversable_height'),  # >= height 0.4
-    ({'width': 'wide'}, 'width'),
-    ({'height': True}, 'height'),
-])
+@pytest.mark.parametrize(
+    ('kwargs', 'field'),
+    [
+        ({'length': -0.1}, 'length'),
+        ({'width': 0.0}, 'width'),
+        ({'height': math.nan}, 'height'),
+        ({'length': math.inf}, 'length'),
+        ({'max_traversable_height': -0.01}, 'max_traversable_height'),
+        ({'max_traversable_height': 0.5}, 'max_traversable_height'),  # >= height 0.4
+        ({'width': 'wide'}, 'width'),
+        ({'height': True}, 'height'),
+    ],
+)
 def test_invalid_values_name_the_field(kwargs, field):
     values = {'length': 0.7, 'width': 0.31, 'height': 0.4, 'max_traversable_height': 0.15}
     values.update(kwargs)
@@ -36,8 +39,10 @@ def test_presets_exist_and_are_valid():
         body = Embodiment.preset(name)
         assert body.max_traversable_height < body.height
         assert robot_profile(name).max_linear_speed > 0
-    assert Embodiment.preset('go2').max_traversable_height > \
-        Embodiment.preset('turtlebot4').max_traversable_height  # legs step over curbs
+    assert (
+        Embodiment.preset('go2').max_traversable_height
+        > Embodiment.preset('turtlebot4').max_traversable_height
+    )  # legs step over curbs
     with pytest.raises(ValueError, match='unknown robot'):
         Embodiment.preset('roomba')
     assert set(ROBOT_PROFILES) >= {'turtlebot3_burger', 'turtlebot4', 'go2'}

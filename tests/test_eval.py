@@ -1,5 +1,9 @@
-"""``ea-nav eval`` end to end on a minimal configuration: every table and plot is produced."""
+"""``ea-nav eval`` end to end on a minimal configuration (every table and plot is produced),
+and the pieces that decide its numbers: route matching, world selection, exact test labels,
+parallel workers equal to a serial run."""
 
+import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -15,9 +19,19 @@ from ea_nav_core.evaluate.calibrate import (
     choose_tau,
     closed_loop_scores,
 )
-from ea_nav_core.evaluate.closed_loop import run_episode
+from ea_nav_core.evaluate.closed_loop import EpisodeOutcome, run_episode
 from ea_nav_core.evaluate.config import EvalConfig
 from ea_nav_core.evaluate.controllers import ExpertController
+from ea_nav_core.evaluate.experiments_closed_loop import embodiment_experiment, route_match
+from ea_nav_core.evaluate.navigation import select_worlds
+from ea_nav_core.evaluate.offline import build_test_set
+from ea_nav_core.evaluate.parallel import (
+    EpisodeJob,
+    PolicySpec,
+    WorkerPool,
+    plan_job,
+    run_episode_job,
+)
 from ea_nav_core.evaluate.run import run_evaluation
 from ea_nav_core.policy import Policy
 from ea_nav_core.sim.catalogue import body_sizes
@@ -76,7 +90,10 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         ablation_episodes=1,
         max_steps=8,
         threads=1,
+        workers=1,
+        progress=False,
     )
+    assert cfg.robot == ['turtlebot4', 'go2'] and cfg.test_labels == 'exact'
     written = run_evaluation(cfg)
     names = {p.name for p in written}
     assert {
@@ -97,25 +114,55 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
     ):
         assert (out / png).stat().st_size > 1000, png
     table4 = (out / 'table4_navigation.md').read_text()
-    for method in ('Ours (w/ corr)', 'Ours (w/o corr)', 'embodiment token', 'expert', 'reactive'):
-        assert method in table4
+    for text in (
+        'Ours (w/ corr)',
+        'Ours (stop-turn only)',
+        'Ours (w/o corr)',
+        'embodiment token',
+        'expert',
+        'reactive',
+        '## `turtlebot4`',
+        '## `go2`',
+        "the correction head's own effect",
+        'Wilson 95 %',
+        '[0.0, 79.3]',  # 0 of 1 episode: the Wilson interval, not a bare 0 %
+        'Stop-turn ticks',
+    ):
+        assert text in table4, text
     table2 = (out / 'table2_perception.md').read_text()
     for size in ('| S |', '| S+ |', '| M |', '| M+ |', '| L |'):
         assert size in table2
+    assert "simulator's exact geometry" in table2
+    table5 = (out / 'table5_embodiment.md').read_text()
+    assert 'Route match' in table5 and 'Privileged expert' in table5
     summary = json.loads((out / 'summary.json').read_text())
-    assert set(summary['navigation']) == {
+    nav = summary['navigation']['results']
+    assert set(nav) == {'turtlebot4', 'go2'}
+    assert set(nav['go2']['hard']) == {
         'ours_corr',
+        'ours_stoponly',
         'ours_nocorr',
         'ours_notoken',
         'expert',
         'reactive',
     }
-    sr = summary['navigation']['expert']['easy']['SR']
-    assert 0.0 <= sr <= 1.0
+    cell = nav['turtlebot4']['easy']['expert']
+    assert cell['n'] == 1 and 0.0 <= cell['SR'] <= 1.0 and len(cell['SR_ci']) == 2
+    assert cell['success'] + cell['collided'] + cell['timeout'] == 1
+    assert nav['turtlebot4']['hard']['ours_stoponly']['corrections'] == 0
+    assert 'ours_corr-ours_stoponly' in summary['navigation']['effects']['go2']
+    emb = summary['embodiment']
+    assert set(emb['overall']) == {'ours_corr', 'expert'}
+    assert len(emb['cells']) == 2 * 2 * 3 * 3  # methods x robots x kinds x sizes
     # tau: the checkpoints' calibrated value ('ours' holds 0.3), else 0.5
     assert summary['correction_threshold'] == 0.3
     assert summary['correction_threshold_no_token'] == 0.5
     assert 'tau = 0.3' in (out / 'table3_correction.md').read_text()
+    with open(out / 'table5_embodiment_episodes.csv') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 36 and {'expected_route', 'route_match', 'robot', 'size'} <= set(rows[0])
+    for row in rows:  # a match needs a success
+        assert row['route_match'] == 'False' or row['success'] == 'True'
     # calibrating on the generated held-out episode writes tau into a copy of the checkpoint
     calibrated = tmp_path / 'calibrated.safetensors'
     sweep = calibrate_checkpoint(
@@ -134,6 +181,161 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
     scores = closed_loop_scores(policy.model, (0.5,), kinds=('easy',), episodes=1)
     assert set(scores) == {0.5} and scores[0.5]['easy']['SR'] in (0.0, 1.0)
     assert scores[0.5]['mean_SR'] == scores[0.5]['easy']['SR']
+
+
+def test_parallel_workers_give_the_serial_results():
+    """Two short episodes of the shipped policy, one that corrects and one that stop-turns:
+    two worker processes give exactly what one in-process run gives."""
+    from ea_nav_core.checkpoints import default_checkpoint_path
+
+    ckpt = str(default_checkpoint_path())
+    specs = {
+        'ours_corr': PolicySpec(ckpt, 0.3, True),
+        'ours_stoponly': PolicySpec(ckpt, 0.3, True, 'stop_only'),
+    }
+    jobs = [
+        EpisodeJob('ours_corr', 'hard', 510_002, 'go2', '', 0.0, 64, 80),
+        EpisodeJob('ours_stoponly', 'indoor', 520_000, 'go2', '', 0.0, 64, 80),
+    ]
+    with WorkerPool(specs, workers=1, progress=False) as pool:
+        serial = pool.map(run_episode_job, jobs)
+    with WorkerPool(specs, workers=2, progress=False) as pool:
+        parallel = pool.map(run_episode_job, jobs, desc='test')
+    assert [o.method for o in parallel] == ['ours_corr', 'ours_stoponly']
+    for a, b in zip(serial, parallel, strict=True):
+        assert a.as_row() == b.as_row()
+        assert np.array_equal(a.trajectory, b.trajectory)
+        assert len(a.risky_xy) == len(b.risky_xy)
+        assert all(np.array_equal(x, y) for x, y in zip(a.risky_xy, b.risky_xy, strict=True))
+    assert serial[0].corrections > 0  # the correction path ran
+    assert serial[1].stops > 0 and serial[1].corrections == 0  # stop_only never corrects
+    assert serial[1].body == 'go2'
+
+
+def _outcome(success=False, collided=False, route='narrow', seed=1):
+    return EpisodeOutcome(
+        method='m',
+        world_kind='gap',
+        world_seed=seed,
+        body='b',
+        success=success,
+        collided=collided,
+        timeout=not (success or collided),
+        steps=10,
+        path_length_m=1.0,
+        straight_m=1.0,
+        shortest_m=1.0,
+        route=route,
+        trajectory=np.zeros((2, 2)),
+    )
+
+
+def test_route_match_counts_only_episodes_that_reach_the_goal_by_the_route():
+    assert route_match(_outcome(success=True), 'narrow')
+    assert not route_match(_outcome(success=True, route='detour'), 'narrow')
+    assert not route_match(_outcome(collided=True), 'narrow')  # collided in the right region
+    assert not route_match(_outcome(), 'narrow')  # stuck / timed out in the right region
+    assert not route_match(_outcome(success=True, route=None), None)
+
+
+class _CannedPool:
+    """A WorkerPool stand-in: every world has a path by 'narrow' for every size; every episode
+    visits 'narrow' and collides except on seed 600_000's Body, which succeeds."""
+
+    workers = 1
+
+    def map(self, fn, jobs, desc=None):
+        if fn is plan_job:
+            return [{s: ('narrow', 3.0) for s in job.sizes} for job in jobs]
+        out = []
+        for job in jobs:
+            ok = job.seed == 600_000 and job.size == 'Body'
+            o = _outcome(success=ok, collided=not ok, seed=job.seed)
+            out.append(dataclasses.replace(o, method=job.method, body=job.body_name))
+        return out
+
+
+def test_embodiment_experiment_counts_no_route_match_for_collided_episodes(tmp_path):
+    cfg = EvalConfig(out=str(tmp_path), embodiment_episodes=2, embodiment_robots=['turtlebot4'])
+    md, res = embodiment_experiment(cfg, _CannedPool(), ['ours_corr'], set(), lambda _: None)
+    gap_body = res['cells']['ours_corr/turtlebot4/gap/Body']
+    assert gap_body['n'] == 2 and gap_body['route_match_k'] == 1 and gap_body['collided'] == 1
+    assert res['cells']['ours_corr/turtlebot4/gap/Body+']['route_match'] == 0.0
+    # one match in 2 worlds x 3 kinds x 3 sizes; every other episode collided by the route
+    assert res['overall']['ours_corr']['route_match'] == pytest.approx(1 / 18)
+    assert res['overall']['ours_corr']['CR'] == pytest.approx(17 / 18)
+    assert 'not met' in md.read_text()
+
+
+def test_select_worlds_skips_training_seeds_and_reports_it():
+    class Pool(_CannedPool):
+        def map(self, fn, jobs, desc=None):
+            return [{s: None if job.seed == 3 else ('a', 1.0) for s in job.sizes} for job in jobs]
+
+    worlds, counts = select_worlds(Pool(), 'easy', 'go2', 3, 1, exclude={2})
+    assert [s for s, _ in worlds] == [1, 4, 5]
+    assert counts == {'skipped_training': 1, 'skipped_no_path': 1}
+
+
+def test_exact_test_labels_are_the_simulator_geometry(tmp_path):
+    from ea_nav_core.model import EANavConfig
+    from ea_nav_core.sim.catalogue import square_sizes
+    from ea_nav_core.sim.episodes import generate_episodes
+    from ea_nav_core.train.exact_labels import exact_frame_labels
+    from ea_nav_core.train.loop import model_timing
+    from ea_nav_core.train.sim_dataset import load_sim_episodes
+
+    generate_episodes(
+        tmp_path, 1, kinds=('hard',), categories=('turtlebot4',), seed=9001, progress=False
+    )
+    records, _ = load_sim_episodes([tmp_path])
+    timing = model_timing(EANavConfig.preset('tiny'), 0.1)
+    sizes = dict(list(square_sizes().items())[:2])
+    test = build_test_set(records, timing, sizes, 20, 0, labels='exact')
+    assert len(test) > 0
+    i, t = test.frame[0]
+    ref = exact_frame_labels(
+        records[i],
+        int(t),
+        timing,
+        [0, int(i), int(t), 0],
+        4,
+        embodiment=sizes[test.size[0]].embodiment,
+    )
+    assert np.allclose(test.dist[0], ref.original.distances)
+    assert np.array_equal(test.feasible[0], ref.original.feasible)
+    # the shared-encoder prediction (what ea-nav eval uses) equals the per-sample one
+    from ea_nav_core.evaluate.offline import predict_test_set, predict_test_set_shared
+    from ea_nav_core.model import EANav
+
+    torch.manual_seed(0)
+    model = EANav(EANavConfig.preset('tiny'))
+    d_ref, p_ref = predict_test_set(model, records, timing, test, batch_size=8)
+    d_new, p_new = predict_test_set_shared(model, records, timing, test, batch_size=8)
+    assert np.allclose(d_ref, d_new, atol=1e-5) and np.allclose(p_ref, p_new, atol=1e-5)
+    no_boxes = [dataclasses.replace(records[0], obstacles=None)]
+    with pytest.raises(ValueError, match='obstacles'):
+        build_test_set(no_boxes, timing, sizes, 20, 0, labels='exact')
+
+
+def test_eval_config_lists_and_checks():
+    assert EvalConfig(robot='go2').robot == ['go2']
+    assert EvalConfig().episodes == 40 and EvalConfig().workers == 2
+    with pytest.raises(ValueError, match='nav_methods'):
+        EvalConfig(nav_methods=['ours_magic'])
+    with pytest.raises(ValueError, match='robot'):
+        EvalConfig(robot=['walle'])
+    with pytest.raises(ValueError, match='test_labels'):
+        EvalConfig(test_labels='lidar')
+    args = build_parser().parse_args(
+        ['eval', '--robot', 'go2', '--workers', '3', '--test-labels', 'depth', '--no-progress']
+    )
+    assert (args.robot, args.workers, args.test_labels, args.progress) == (
+        ['go2'],
+        3,
+        'depth',
+        False,
+    )
 
 
 def _p(bins_p: dict) -> np.ndarray:

@@ -12,6 +12,8 @@ from ea_nav_core.metrics import (
     navigation_metrics,
     perception_metrics,
     random_correction_baseline,
+    rate_difference_interval,
+    wilson_interval,
 )
 
 
@@ -118,3 +120,42 @@ def test_navigation_metrics_hand_worked_and_empty():
         navigation_metrics([Episode(True, False, 1.0, 0.0)])
     with pytest.raises(ValueError, match='success'):
         navigation_metrics([{'collided': False}])
+
+
+def test_wilson_interval_hand_worked():
+    # z = 1.96, z^2 = 3.8416, n = 10: denominator 1 + z^2 / n = 1.38416.
+    # 0/10: centre (0 + 3.8416 / 20) / 1.38416 = 0.138770, half-width
+    #   1.96 * sqrt(0 + 3.8416 / 400) / 1.38416 = 0.138770 -> [0, 0.277540].
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.277540, abs=1e-6)
+    # 10/10: the mirror image -> [0.722460, 1].
+    lo, hi = wilson_interval(10, 10)
+    assert lo == pytest.approx(0.722460, abs=1e-6) and hi == 1.0
+    # 5/10: centre 0.5, half-width 1.96 * sqrt(0.025 + 0.009604) / 1.38416 = 0.263410.
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.236590, abs=1e-6) and hi == pytest.approx(0.763410, abs=1e-6)
+    # z = 1: 5/10 -> centre 0.5, half-width sqrt(0.025 + 0.0025) / 1.1 = 0.150756.
+    lo, hi = wilson_interval(5, 10, z=1.0)
+    assert (lo, hi) == (pytest.approx(0.349244, abs=1e-6), pytest.approx(0.650756, abs=1e-6))
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    with pytest.raises(ValueError, match='successes'):
+        wilson_interval(11, 10)
+    with pytest.raises(ValueError, match='z'):
+        wilson_interval(1, 10, z=0.0)
+
+
+def test_rate_difference_interval_hand_worked():
+    # 5/10 - 0/10 = 0.5; Wilson: [0.236590, 0.763410] and [0, 0.277540].
+    # lo = 0.5 - sqrt(0.263410^2 + 0.277540^2) = 0.5 - 0.382640 = 0.117360,
+    # hi = 0.5 + sqrt(0.263410^2 + 0^2) = 0.763410.
+    d, lo, hi = rate_difference_interval(5, 10, 0, 10)
+    assert d == 0.5
+    assert lo == pytest.approx(0.117360, abs=1e-6) and hi == pytest.approx(0.763410, abs=1e-6)
+    d, lo, hi = rate_difference_interval(0, 10, 5, 10)  # the other way round: mirrored
+    assert d == -0.5
+    assert lo == pytest.approx(-0.763410, abs=1e-6) and hi == pytest.approx(-0.117360, abs=1e-6)
+    d, lo, hi = rate_difference_interval(5, 10, 5, 10)
+    assert (
+        d == 0.0 and lo == pytest.approx(-hi) and hi == pytest.approx(0.263410 * 2**0.5, abs=1e-6)
+    )
+    assert all(math.isnan(v) for v in rate_difference_interval(1, 0, 1, 2))

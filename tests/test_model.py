@@ -217,7 +217,14 @@ def test_pretraining_trains_only_the_action_branch():
         del batch[key]
     loss, logs = model(batch, stage='pretrain')
     loss.backward()
-    assert set(logs) == {'loss', 'loss_action', 'waypoint_ade_m'}
+    assert set(logs) == {
+        'loss',
+        'loss_action',
+        'waypoint_ade_m',
+        'rgb_feature_std',
+        'depth_token_std',
+    }
+    assert logs['depth_token_std'] > 0 and logs['rgb_feature_std'] > 0  # the encoders see
     assert all(p.grad is None for p in model.spatial_perception.parameters())
     assert all(p.grad is None for p in model.risk_aware_correction.parameters())
     assert model.action_prediction.mlp[0].weight.grad.abs().sum() > 0

@@ -327,3 +327,117 @@ def test_stamps(types):
     assert ma.stamp_to_ns(negative) == -1
     header = ma.builders._header(types, 77, 'odom')
     assert ma.stamp_to_ns(header) == 77
+
+
+@KINDS
+def test_path_headings_from_a_start_point_worked_by_hand(types):
+    """From the robot at (0, 0): (1, 0) is reached heading 0, (1, 1) heading 90 deg, the
+    repeated (1, 1) keeps 90 deg, (0, 1) is reached heading 180 deg."""
+    waypoints = [[1, 0], [1, 1], [1, 1], [0, 1]]
+    msg = ma.path_msg(waypoints, 5, 'base_link', types, start_xy=(0.0, 0.0))
+    out = ma.path_to_poses2d(msg)
+    np.testing.assert_allclose(out[:, :2], waypoints)
+    np.testing.assert_allclose(out[:, 2], [0, math.pi / 2, math.pi / 2, math.pi], atol=1e-12)
+    # a first waypoint on the start point takes the heading of the first move
+    first = ma.path_msg([[0, 0], [0, 2]], 5, 'base_link', types, start_xy=(0.0, 0.0))
+    np.testing.assert_allclose(ma.path_to_poses2d(first)[:, 2], [math.pi / 2] * 2, atol=1e-12)
+    with pytest.raises(ma.AdapterError, match='start_xy'):
+        ma.path_msg(waypoints, 5, 'base_link', types, start_xy=(math.nan, 0.0))
+
+
+@KINDS
+def test_odometry_covariance(types):
+    cov = np.diag([1e-4, 1e-4, 1e-6, 1e-6, 1e-6, 1e-4]).reshape(-1)
+    msg = ma.odometry(0.0, 0.0, 0.0, 0.2, 0.0, 0, types=types, covariance=cov)
+    np.testing.assert_array_equal(np.asarray(msg.pose.covariance), cov)
+    np.testing.assert_array_equal(np.asarray(msg.twist.covariance), cov)
+    assert not np.any(np.asarray(ma.odometry(0, 0, 0, 0, 0, 0, types=types).pose.covariance))
+    with pytest.raises(ma.AdapterError, match='covariance'):
+        ma.odometry(0, 0, 0, 0, 0, 0, types=types, covariance=np.zeros(6))
+
+
+@KINDS
+def test_markers(types):
+    spheres = ma.builders.sphere_list_marker(
+        [[0.5, 0.0], [1.0, -0.25]],
+        [(1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0)],
+        'plan',
+        3,
+        0.06,
+        2_000_000_007,
+        'base_link',
+        types,
+    )
+    assert (spheres.ns, spheres.id, spheres.type, spheres.action) == ('plan', 3, 7, 0)
+    assert spheres.header.frame_id == 'base_link' and ma.stamp_to_ns(spheres.header) == 2e9 + 7
+    assert [(p.x, p.y, p.z) for p in spheres.points] == [(0.5, 0.0, 0.0), (1.0, -0.25, 0.0)]
+    assert [(c.r, c.g) for c in spheres.colors] == [(1.0, 0.0), (0.0, 1.0)]
+    assert (spheres.scale.x, spheres.scale.y, spheres.scale.z) == (0.06, 0.06, 0.06)
+    assert spheres.pose.orientation.w == 1.0
+    line = ma.builders.line_strip_marker(
+        [[0, 0], [1, 1]], (0.6, 0.6, 0.6, 0.8), 'raw', 1, 0.02, 0, 'base_link', types
+    )
+    assert (line.type, line.scale.x, len(line.points)) == (4, 0.02, 2)
+    assert line.color.a == pytest.approx(0.8)
+    array = ma.builders.marker_array([spheres, line], types)
+    assert [m.id for m in array.markers] == [3, 1]
+    with pytest.raises(ma.AdapterError, match='one each'):
+        ma.builders.sphere_list_marker([[0, 0]], [], 'plan', 0, 0.1, 0, 'base_link', types)
+    with pytest.raises(ma.AdapterError, match='colour_rgba'):
+        ma.builders.line_strip_marker([[0, 0]], (2, 0, 0, 1), 'raw', 1, 0.02, 0, 'b', types)
+
+
+@KINDS
+def test_diagnostics(types):
+    status = ma.builders.diagnostic_status(
+        1, 'ea_nav: policy', 'stale', {'state': 'inputs_bad', 'n': 3}, 'go2', types
+    )
+    assert status.level == (b'\x01' if types is None else 1)
+    assert (status.name, status.message, status.hardware_id) == ('ea_nav: policy', 'stale', 'go2')
+    assert [(kv.key, kv.value) for kv in status.values] == [('state', 'inputs_bad'), ('n', '3')]
+    array = ma.builders.diagnostic_array([status], 1_000_000_001, types)
+    assert ma.stamp_to_ns(array.header) == 1_000_000_001 and array.header.frame_id == ''
+    assert len(array.status) == 1
+    with pytest.raises(ma.AdapterError, match='level'):
+        ma.builders.diagnostic_status(4, 'x', '', {}, types=types)
+
+
+def test_built_outputs_serialise_for_rclpy_and_rosbags_alike():
+    """The same builder call gives the same message for both kinds (compared as rosbags CDR:
+    rclpy leaves its padding bytes unset)."""
+    from rclpy.serialization import serialize_message
+
+    def build(types):
+        status = ma.builders.diagnostic_status(2, 'n', 'm', {'k': 'v'}, 'h', types)
+        line = ma.builders.line_strip_marker(
+            [[0, 0], [1, 2]], (0.5, 0.5, 0.5, 1.0), 'raw', 1, 0.02, 9, 'base_link', types
+        )
+        return {
+            'diagnostic_msgs/msg/DiagnosticArray': ma.builders.diagnostic_array(
+                [status], 9, types
+            ),
+            'visualization_msgs/msg/MarkerArray': ma.builders.marker_array([line], types),
+            'nav_msgs/msg/Path': ma.path_msg([[1, 0]], 9, 'base_link', types, start_xy=(0, 0)),
+            'geometry_msgs/msg/TwistStamped': ma.twist_stamped(0.1, -0.2, 9, 'base_link', types),
+        }
+
+    rclpy_msgs, rosbags_msgs = build(None), build(TYPESTORE)
+    for msgtype, msg in rclpy_msgs.items():
+        from_rclpy = TYPESTORE.deserialize_cdr(serialize_message(msg), msgtype)
+        assert bytes(TYPESTORE.serialize_cdr(from_rclpy, msgtype)) == bytes(
+            TYPESTORE.serialize_cdr(rosbags_msgs[msgtype], msgtype)
+        ), msgtype
+
+
+def test_topic_names_resolve_as_ros_does():
+    from msg_adapters import topics
+
+    assert topics.resolved(topics.TOPIC_PLAN) == '/ea_nav/plan'
+    assert topics.resolved(topics.TOPIC_SIM_STATUS, topics.SIM_BRIDGE_NODE_NAME) == (
+        '/ea_nav_sim_bridge/status'
+    )
+    assert topics.resolved(topics.TOPIC_ODOM) == '/odom'
+    assert topics.resolved(topics.TOPIC_DIAGNOSTICS) == '/diagnostics'
+    assert topics.bag_name(topics.TOPIC_MARKERS) == 'ea_nav/markers'
+    assert topics.bag_name(topics.TOPIC_DIAGNOSTICS) == 'diagnostics'
+    assert set(topics.MESSAGE_TYPES) >= {topics.TOPIC_RGB, topics.TOPIC_PLAN, topics.TOPIC_CLOCK}

@@ -1,5 +1,6 @@
 """The node's pure parts, without DDS: RGB/depth pairing, the tick watchdog, parameter rules,
-goal frames, the config YAMLs and the launch file (compiled only: launch_ros is not here)."""
+goal handling, input bookkeeping, the output messages, the config YAMLs and the launch file
+(compiled only: launch_ros is not here)."""
 
 from __future__ import annotations
 
@@ -13,15 +14,21 @@ import pytest
 import yaml
 
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment
-from ea_nav_ros.node import _base_to_odom, _distance_colour, _odom_to_base
+from ea_nav_ros.goal import GoalError, GoalTracker
+from ea_nav_ros.inputs import ClockWatch, InputBook
+from ea_nav_ros.outputs import Latencies, distance_colour, plan_markers, plan_path, tick_values
 from ea_nav_ros.params import (
     _descriptors,
     _profile_descriptors,
     settings_from_values,
     validate_update,
 )
+from ea_nav_ros.spinning import TimerGate
+from ea_nav_ros.startup import checkpoint_is_untrained
 from ea_nav_ros.sync import Frame, RgbDepthPairer
 from ea_nav_ros.watchdog import TickWatchdog
+from msg_adapters import path_to_poses2d
+from msg_adapters.topics import NODE_NAME
 
 ROOT = Path(__file__).resolve().parents[1]
 MS = 1_000_000
@@ -179,25 +186,141 @@ def test_descriptor_ranges_exclude_non_physical_values():
     assert not descriptors['embodiment.length'][1].read_only
 
 
-# ------------------------------------------------------------------ goal frames
-def test_goal_transforms_worked_by_hand():
-    pose = (1.0, 2.0, math.pi / 2)  # robot at (1, 2) facing +y
-    # a goal at (1, 5) in odom is 3 m straight ahead
-    np.testing.assert_allclose(_odom_to_base((1.0, 5.0), pose), [3.0, 0.0], atol=1e-6)
-    # a goal at (0, 2) in odom is 1 m to the robot's left
-    np.testing.assert_allclose(_odom_to_base((0.0, 2.0), pose), [0.0, 1.0], atol=1e-6)
-    # yaw 45 deg: (1, 1) in base is (1, 2 + sqrt 2) in odom
-    odom = _base_to_odom((1.0, 1.0), (1.0, 2.0, math.pi / 4))
-    np.testing.assert_allclose(odom, [1.0, 2.0 + math.sqrt(2.0)], atol=1e-12)
-    np.testing.assert_allclose(_odom_to_base(odom, (1.0, 2.0, math.pi / 4)), [1.0, 1.0], atol=1e-6)
+# ------------------------------------------------------------------ goal handling
+def test_goal_from_the_parameter_and_goal_pose_worked_by_hand():
+    goals = GoalTracker(param_goal_pending=True)
+    assert goals.goal_base is None
+    # start pose (1, 2) facing +y: the parameter goal [2, 0] (2 m ahead) is (1, 4) in odom
+    placed = goals.on_pose((1.0, 2.0, math.pi / 2), 'odom', 'base_link', (2.0, 0.0))
+    assert placed == 'new goal from parameter goal: (1.000, 4.000) m in odom'
+    np.testing.assert_allclose(goals.goal_odom, (1.0, 4.0), atol=1e-12)
+    np.testing.assert_allclose(goals.goal_base, (2.0, 0.0), atol=1e-6)
+    assert goals.goal_base.dtype == np.float32
+    # the robot moves 1 m along +y: the goal is 1 m ahead now
+    assert goals.on_pose((1.0, 3.0, math.pi / 2), '', '', (2.0, 0.0)) is None
+    np.testing.assert_allclose(goals.goal_base, (1.0, 0.0), atol=1e-6)
+    # 1 m to the robot's left, sent in the base frame: (0, 3) in odom
+    goals.from_goal_pose('base_footprint', 0.0, 1.0)
+    np.testing.assert_allclose(goals.goal_odom, (0.0, 3.0), atol=1e-12)
+    goals.reached = True
+    goals.from_goal_pose('odom', 4.0, 5.0)
+    assert goals.goal_odom == (4.0, 5.0) and not goals.reached
+    with pytest.raises(GoalError, match="unknown frame 'map'"):
+        goals.from_goal_pose('map', 0.0, 0.0)
+    with pytest.raises(GoalError, match='not finite'):
+        goals.from_goal_pose('odom', math.nan, 0.0)
+    assert goals.goal_odom == (4.0, 5.0)  # rejected goals change nothing
+    # a new parameter goal is relative to the start pose, not to the robot now
+    goals.request_param_goal((0.0, 1.0))
+    np.testing.assert_allclose(goals.goal_odom, (0.0, 2.0), atol=1e-12)
+
+
+def test_a_base_frame_goal_needs_odometry_first():
+    goals = GoalTracker()
+    with pytest.raises(GoalError, match='no odometry has arrived on odom'):
+        goals.from_goal_pose('base_link', 1.0, 0.0)
+    goals.from_goal_pose('odom', 1.0, 0.0)
+    assert goals.goal_base is None  # placed in odom, waiting for a pose
+    goals.on_pose((0.0, 0.0, 0.0), 'odom', 'base_link', None)
+    np.testing.assert_allclose(goals.goal_base, (1.0, 0.0))
+
+
+# ------------------------------------------------------------------ inputs
+def test_input_book_ages_order_and_malformed_throttling():
+    book = InputBook('camera/color/image_raw')
+    assert book.ages(0)['age_s.odom'] == 'missing' and 'age_s.goal_pose' not in book.ages(0)
+    book.good('odom', 1_000 * MS)
+    assert book.ages(1_250 * MS)['age_s.odom'] == '0.250'
+    assert book.in_order('odom', 999 * MS, sensor_timeout_s=0.5) is False  # 1 ms older
+    assert book.in_order('odom', 100 * MS, sensor_timeout_s=0.5) is True  # a new timeline
+    first = book.malformed('odom', ValueError('bad\n  quaternion'), now_s=10.0)
+    assert first.startswith('malformed message on odom (1 so far): bad quaternion;')
+    assert book.malformed('odom', ValueError('bad'), now_s=11.0) is None  # within 2 s
+    assert book.malformed('odom', ValueError('bad'), now_s=12.5) is not None
+    assert book['odom'].received == 4 and book['odom'].malformed == 3
+    book.forget_stamps()
+    assert book['odom'].stamp_ns is None
+
+
+def test_clock_watch_reports_real_jumps_back_only():
+    watch = ClockWatch()
+    assert watch.note(10_000 * MS) is None
+    assert watch.note(9_999_500_000) is None  # 0.5 ms back: callback order, not a jump
+    assert watch.note(7_000 * MS) == pytest.approx(3.0)
+    assert watch.note(7_100 * MS) is None and watch.jumps == 1
+
+
+def test_timer_gate_waits_for_running_callbacks_then_stays_closed():
+    gate = TimerGate()
+    assert gate.enter()
+    assert gate.stop(timeout_s=0.02) is False  # one callback is still inside
+    assert not gate.enter()  # closed: new callbacks return at once
+    gate.leave()
+    assert gate.stop(timeout_s=0.02) is True
+
+
+def test_untrained_checkpoints_are_told_apart():
+    assert checkpoint_is_untrained({'trained': 'false'})
+    assert checkpoint_is_untrained({'trained': 'No'})
+    assert not checkpoint_is_untrained({'trained': 'true'})
+    assert not checkpoint_is_untrained({})  # older checkpoints carry no flag
+
+
+# ------------------------------------------------------------------ outputs
+class _Plan:
+    waypoints = np.array([[0.5, 0.0], [1.0, 0.5]])
+    raw_waypoints = np.array([[0.5, 0.1], [1.0, 0.6]])
+    distances = np.array([0.0, 1.0])
+    risky = True
+    correction_deg = -10.0
+    tick_s = 0.004
 
 
 def test_marker_colours_go_from_red_to_green():
-    red, yellow, green = (_distance_colour(d, 0.5) for d in (0.0, 0.5, 1.0))
-    assert (red.r, red.g) == (1.0, 0.0)
-    assert (yellow.r, yellow.g) == (1.0, 1.0)
-    assert (green.r, green.g) == (0.0, 1.0)
-    assert _distance_colour(math.nan, 0.5).g == 0.0
+    red, yellow, green = (distance_colour(d, 0.5) for d in (0.0, 0.5, 1.0))
+    assert red == (1.0, 0.0, 0.0, 1.0)
+    assert yellow == (1.0, 1.0, 0.0, 1.0)
+    assert green == (0.0, 1.0, 0.0, 1.0)
+    assert distance_colour(math.nan, 0.5)[1] == 0.0
+
+
+def test_plan_messages():
+    path = plan_path(_Plan(), 7, 'base_link')
+    poses = path_to_poses2d(path)
+    # reached from the robot at the origin: heading 0, then atan2(0.5, 0.5) = 45 deg
+    np.testing.assert_allclose(poses[:, 2], [0.0, math.pi / 4], atol=1e-12)
+    markers = plan_markers(_Plan(), 7, 'base_link', risk_threshold_m=0.5).markers
+    assert [m.ns for m in markers] == ['ea_nav_plan', 'ea_nav_raw_plan']
+    assert [(c.r, c.g) for c in markers[0].colors] == [(1.0, 0.0), (0.0, 1.0)]
+    assert [(p.x, p.y) for p in markers[1].points][0] == (0.0, 0.0)  # the line starts at us
+    assert len(markers[1].points) == 3
+
+
+def test_tick_values():
+    latencies = Latencies(window=2)
+    for tick_s in (0.3, 0.1, 0.2):
+        latencies.add(tick_s, None)
+    values = tick_values(
+        (0.25, -0.5),
+        'correcting',
+        _Plan(),
+        tick_s=0.02,
+        frame_latency_s=None,
+        latencies=latencies,
+        intrinsics=np.array([[48.0, 0.0, 32.0], [0.0, 49.0, 31.5], [0.0, 0.0, 1.0]]),
+        goal_base=np.array([3.0, 4.0], np.float32),
+        time_jumps=0,
+        watchdog_trips=1,
+        embodiment=Embodiment(0.3, 0.2, 0.4, 0.05),
+    )
+    assert values['cmd.linear_x_mps'] == '0.250000' and values['state'] == 'correcting'
+    assert values['tick_latency_p50_s'] == '0.200000'  # of the last two: 0.1 and 0.2
+    assert values['frame_to_cmd_latency_s'] == values['frame_to_cmd_latency_p50_s'] == 'n/a'
+    assert values['camera_fx_fy_cx_cy_px'] == '48.0 49.0 32.0 31.5'
+    assert values['goal_distance_m'] == '5.000' and values['watchdog_trips'] == '1'
+    assert values['embodiment_m'] == '0.300 0.200 0.400 0.050'
+    assert (values['risky'], values['correction_deg']) == ('true', '-10.0')
+    assert values['min_predicted_distance_m'] == '0.0000'
 
 
 # ------------------------------------------------------------------ config and launch
@@ -205,7 +328,7 @@ def test_marker_colours_go_from_red_to_green():
 def test_config_yaml_is_complete_commented_and_consistent(robot):
     path = ROOT / 'config' / f'{robot}.yaml'
     text = path.read_text()
-    params = yaml.safe_load(text)['ea_nav']['ros__parameters']
+    params = yaml.safe_load(text)[NODE_NAME]['ros__parameters']
     known = set(_descriptors()) | set(_profile_descriptors(robot))
     known |= {'robot', 'goal', 'correction_threshold'}
     assert set(params) <= known, set(params) - known
@@ -223,4 +346,5 @@ def test_launch_file_compiles_and_declares_its_arguments():
     compile(source, 'ea_nav.launch.py', 'exec')
     for arg in ('params_file', 'checkpoint', 'use_sim_time'):
         assert f"'{arg}'" in source
-    assert "executable='ea_nav_node'" in source and "name='ea_nav'" in source
+    assert "executable='ea_nav_node'" in source and 'name=NODE_NAME' in source
+    assert 'from msg_adapters.topics import NODE_NAME' in source

@@ -94,7 +94,7 @@ def test_config_yaml_loads_drives_and_sigint_sends_a_final_zero(config, untraine
             future = client.get_parameters(names)
             assert wait_for(future.done, 5.0)
             got = {}
-            for name, value in zip(names, future.result().values):
+            for name, value in zip(names, future.result().values, strict=True):
                 got[name] = {
                     1: value.bool_value,
                     2: value.integer_value,

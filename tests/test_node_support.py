@@ -23,8 +23,8 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-from ea_nav_ros.events import QUIET_PUB, QUIET_SUB
-from ea_nav_ros.node import shutdown_executor
+from ea_nav_ros.qos import QUIET_PUB, QUIET_SUB
+from ea_nav_ros.spinning import shutdown_executor, wait_until
 from msg_adapters import (
     depth_to_image,
     intrinsics_to_camera_info,
@@ -73,12 +73,7 @@ def make_untrained_checkpoint(directory) -> str:
 
 
 def wait_for(predicate, timeout_s: float, poll_s: float = 0.01) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(poll_s)
-    return True
+    return wait_until(predicate, timeout_s, poll_s)
 
 
 def scene(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +96,7 @@ class RobotDriver:
         name: str = 'fake_robot',
     ):
         self.node = Node(name, context=context)
-        # no QoS event handlers: with them rclpy's MultiThreadedExecutor spins (ea_nav_ros.events)
+        # no QoS event handlers: with them rclpy's MultiThreadedExecutor spins (ea_nav_ros.qos)
         quiet_pub = QUIET_PUB['event_callbacks']
         quiet_sub = QUIET_SUB['event_callbacks']
 

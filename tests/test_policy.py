@@ -302,3 +302,39 @@ def test_bad_inputs_are_named(kwargs, match):
         )
     with pytest.raises(TypeError, match='Embodiment'):
         policy.step(rgb, depth, [1.0, 0.0], TB4.as_vector(), 0.0)
+
+
+# --- correction_mode='stop_only' (evaluation ablation) ------------------------------------------
+
+
+def test_stop_only_never_rotates_a_risky_plan_it_stops_and_turns():
+    model = force_heads(make_model(), dist_m=0.2, feasible_deg={10.0, -15.0, 30.0})
+    full = one_step(Policy(model), max_angular_speed=1.0)
+    assert full.correction_deg == 10.0 and not full.stopped  # the default: rotated by 10 deg
+    policy = Policy(model)
+    for t in range(4):
+        plan = step_at(
+            policy, [2.0, 0.0], 0.1 * t, max_angular_speed=1.0, correction_mode='stop_only'
+        )
+        assert plan.risky and plan.stopped and plan.correction_deg is None
+        assert plan.cmd[0] == 0.0 and np.all(plan.waypoints == 0)
+        assert plan.feasibility is not None  # the head still chooses the side of the turn
+    # p-weighted mean bin angle (10 - 15 + 30) / 3 > 0: left, at half the angular limit
+    assert plan.cmd == (0.0, 0.5)
+    # the 0 deg bin feasible: the full mode drives the raw plan, stop_only still stops
+    model0 = force_heads(make_model(), dist_m=0.2, feasible_deg={0.0})
+    assert one_step(Policy(model0)).correction_deg == 0.0
+    stop0 = one_step(Policy(model0), correction_mode='stop_only')
+    assert stop0.stopped and stop0.correction_deg is None
+
+
+def test_stop_only_leaves_safe_plans_and_correction_off_alone():
+    safe = Policy(force_heads(make_model(), dist_m=2.0, feasible_deg=set()))
+    a = one_step(safe, correction_mode='stop_only')
+    b = one_step(Policy(force_heads(make_model(), dist_m=2.0, feasible_deg=set())))
+    assert not a.risky and not a.stopped and a.cmd == b.cmd
+    risky = Policy(force_heads(make_model(), dist_m=0.2, feasible_deg={10.0}))
+    off = one_step(risky, use_correction=False, correction_mode='stop_only')
+    assert off.risky and not off.stopped and off.correction_deg is None and off.cmd[0] > 0
+    with pytest.raises(ValueError, match='correction_mode'):
+        one_step(risky, correction_mode='rotate')

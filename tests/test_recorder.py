@@ -11,10 +11,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from ea_nav_ros.recorder import DEFAULT_EPOCH_NS, main, record_episode
+from ea_nav_ros.recorder import main, record_episode
 from ea_nav_ros.sim_rig import RigConfig
 from msg_adapters import camera_info_to_intrinsics, image_to_depth, image_to_rgb
-from msg_adapters.bags import jazzy_typestore, open_bag
+from msg_adapters.bags import BAG_EPOCH_NS, jazzy_typestore, open_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 TYPES = {
@@ -72,8 +72,8 @@ def test_recorder_bag_topics_counts_and_rates(recorded):
     assert rec.seconds == pytest.approx(2.0) and rec.size_bytes < 3_000_000
     with open_bag(out) as reader:
         assert reader.topics == TYPES
-        assert reader.start_ns == DEFAULT_EPOCH_NS
-        assert reader.end_ns == DEFAULT_EPOCH_NS + 2_000_000_000
+        assert reader.start_ns == BAG_EPOCH_NS
+        assert reader.end_ns == BAG_EPOCH_NS + 2_000_000_000
     camera = _stamps(out, 'camera/color/image_raw')
     odom = _stamps(out, 'odom')
     assert np.array_equal(np.diff(camera) // 1000, np.full(30, 66_666))  # 1/15 s, exact grid

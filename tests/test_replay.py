@@ -59,7 +59,7 @@ def test_bag_replays_and_matches_its_golden_output(bag, tmp_path, capsys):
     assert run['states'] == golden['states']
     assert run['corrections'] == golden['corrections']
     assert len(run['commands']) == len(golden['commands'])
-    for got, want in zip(run['commands'], golden['commands']):
+    for got, want in zip(run['commands'], golden['commands'], strict=True):
         assert got[0] == want[0], 'a command was published at another sim time'
         assert got[1] == pytest.approx(want[1], abs=GOLDEN_TOLERANCE), (got, want)
         assert got[2] == pytest.approx(want[2], abs=GOLDEN_TOLERANCE), (got, want)

@@ -8,6 +8,7 @@ odometry moves the way a cmd_vel says, and sim time is on /clock.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import threading
@@ -27,6 +28,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 
 from ea_nav_ros.sim_bridge import SimBridge
+from ea_nav_ros.spinning import wait_until
 from msg_adapters import (
     camera_info_to_intrinsics,
     image_to_depth,
@@ -39,12 +41,7 @@ DOMAIN = 51
 
 
 def wait_for(predicate, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.01)
-    return True
+    return wait_until(predicate, timeout_s, poll_s=0.01)
 
 
 class Listener:
@@ -156,7 +153,7 @@ def test_sensors_goal_and_clock_arrive_and_odometry_follows_cmd_vel():
         odom_ns = [_stamp_ns(m) for m in got['odom']]
         assert all(ns == round(ns * 30 / 1e9) * 1_000_000_000 // 30 for ns in odom_ns)
         rgb_ns = [_stamp_ns(m) for m in got['rgb']]
-        gaps = sorted({round((b - a) / 1e6) for a, b in zip(rgb_ns, rgb_ns[1:])})
+        gaps = sorted({round((b - a) / 1e6) for a, b in itertools.pairwise(rgb_ns)})
         assert gaps[0] == 67  # 1 / 15 Hz = 66.7 ms (best effort may drop a frame: 133 ms)
         status = json.loads(got['status'][-1].data)
         assert status['world'] == 'easy' and status['collisions'] == 0

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from ea_nav_core.sim import Box, World
-from ea_nav_ros import sim_rig
 from ea_nav_ros.sim_rig import RigConfig, SimRig, robot_with_body, sensor_messages
 from msg_adapters import (
     camera_info_to_intrinsics,
     image_to_depth,
     image_to_rgb,
     odometry_to_pose2d,
+    topics,
 )
 from msg_adapters.bags import jazzy_typestore
 
@@ -105,22 +105,22 @@ def test_sensor_messages_decode_back_to_what_was_rendered(types):
     event = rig.initial_event()
     messages = dict(sensor_messages(rig, event, store))
     assert set(messages) == {
-        sim_rig.TOPIC_RGB,
-        sim_rig.TOPIC_DEPTH,
-        sim_rig.TOPIC_CAMERA_INFO,
-        sim_rig.TOPIC_ODOM,
+        topics.TOPIC_RGB,
+        topics.TOPIC_DEPTH,
+        topics.TOPIC_CAMERA_INFO,
+        topics.TOPIC_ODOM,
     }
-    rgb = image_to_rgb(messages[sim_rig.TOPIC_RGB])
+    rgb = image_to_rgb(messages[topics.TOPIC_RGB])
     assert rgb.shape == (30, 40, 3) and np.array_equal(rgb, event.rgb)
-    depth = image_to_depth(messages[sim_rig.TOPIC_DEPTH])
+    depth = image_to_depth(messages[topics.TOPIC_DEPTH])
     valid = np.isfinite(event.depth_m)
     assert np.array_equal(np.isfinite(depth), valid)
     assert np.max(np.abs(depth[valid] - event.depth_m[valid])) <= 0.0005 + 1e-6  # 1 mm steps
-    assert messages[sim_rig.TOPIC_DEPTH].encoding == '16UC1'
+    assert messages[topics.TOPIC_DEPTH].encoding == '16UC1'
     assert np.allclose(
-        camera_info_to_intrinsics(messages[sim_rig.TOPIC_CAMERA_INFO]), rig.intrinsics
+        camera_info_to_intrinsics(messages[topics.TOPIC_CAMERA_INFO]), rig.intrinsics
     )
-    odom = messages[sim_rig.TOPIC_ODOM]
+    odom = messages[topics.TOPIC_ODOM]
     assert odom.header.frame_id == 'odom' and odom.child_frame_id == 'base_link'
     x, y, yaw = odometry_to_pose2d(odom)
     sx, sy, syaw = rig.world.start

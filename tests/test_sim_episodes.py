@@ -67,7 +67,8 @@ def test_generation_is_deterministic_and_resumes(tmp_path):
 def test_two_workers_write_the_same_files(tmp_path):
     one = generate_episodes(tmp_path / 'one', 2, **KW)
     two = generate_episodes(tmp_path / 'two', 2, workers=2, **KW)
-    for a, b in zip(one, two):
+    assert len(one) == len(two) == 2, (one, two)  # an empty result must not pass
+    for a, b in zip(one, two, strict=True):
         with np.load(a) as x, np.load(b) as y:
             np.testing.assert_array_equal(x['rgb'], y['rgb'])
             np.testing.assert_array_equal(x['action'], y['action'])

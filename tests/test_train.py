@@ -270,3 +270,24 @@ def test_finetune_stage_runs_with_risk_labels(episodes_dir, tmp_path):
     rows = read_metrics_csv(tmp_path / 's2' / 'metrics.csv')
     assert 'loss_distance' in rows[-1] and 'loss_correction' in rows[-1]
     assert list(episodes_dir.glob('risk_labels_*.npz'))
+
+
+def test_default_optimizer_leaves_idle_weights_alone():
+    """With Adam's L2 decay in the gradient, a weight whose data gradient is ~0 moves by ~lr a
+    step (Adam normalises the decay term) and collapses to 0: that blinded the encoders of the
+    old shipped model. The default (decoupled AdamW) shrinks it by lr * wd a step only."""
+    from ea_nav_core.train.config import TrainConfig
+    from ea_nav_core.train.optim import build_optimizer
+
+    def run(name):
+        w = torch.nn.Parameter(torch.full((4,), 0.1))
+        opt = build_optimizer([w], name, lr=1e-3, weight_decay=1e-4)
+        for _ in range(200):
+            opt.zero_grad()
+            (w.sum() * 0.0).backward()  # no data gradient at all
+            opt.step()
+        return float(w.detach().abs().max())
+
+    cfg = TrainConfig(data=['x'])
+    assert run(cfg.optimizer) > 0.0999  # decoupled: 0.1 * (1 - 1e-7) ** 200
+    assert run('adam') < 0.01  # the collapse the default avoids

@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
+
 __all__ = ['TAU_GRID', 'TauSweep', 'choose_tau', 'calibrate_checkpoint']
 
 TAU_GRID = tuple(round(0.05 * i, 2) for i in range(1, 20))  # 0.05 .. 0.95
@@ -125,7 +127,7 @@ def calibrate_checkpoint(
     *,
     exclude_data: list[str] | None = None,
     frame_stride: int = 3,
-    risk_threshold: float = 0.5,
+    risk_threshold: float = DEFAULT_RISK_THRESHOLD_M,
     max_mda_deg: float = 15.0,
     size_base: str = 'turtlebot4',
     seed: int = 0,

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ea_nav_core.embodiment import RobotProfile
+from ea_nav_core.frames import base_to_odom, odom_to_base
 from ea_nav_core.pointcloud import CameraMount
 from ea_nav_core.sim.camera import CameraConfig
 from ea_nav_core.sim.simulator import Simulator
@@ -51,6 +52,7 @@ class EpisodeOutcome:
     risky_xy: list = field(default_factory=list)  # world-frame waypoints flagged risky
     corrections: int = 0  # ticks where the correction changed the plan
     stops: int = 0  # ticks where the plan was risky and no bin was feasible (no forward motion)
+    risky_ticks: int = 0  # ticks whose raw plan was flagged risky (with or without correction)
 
     def as_row(self) -> dict:
         return {
@@ -67,6 +69,7 @@ class EpisodeOutcome:
             'route': self.route,
             'corrections': self.corrections,
             'stops': self.stops,
+            'risky_ticks': self.risky_ticks,
         }
 
 
@@ -89,12 +92,6 @@ def step_limit(world: World, profile: RobotProfile, dt_s: float = 0.1) -> int:
     return int((2.0 * d / profile.max_linear_speed + 10.0) / dt_s)
 
 
-def _to_base(goal_xy, pose) -> np.ndarray:
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    dx, dy = goal_xy[0] - pose[0], goal_xy[1] - pose[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy], np.float32)
-
-
 def run_episode(
     world: World,
     profile: RobotProfile,
@@ -113,24 +110,21 @@ def run_episode(
     risky: list = []
     corrections = 0
     stops = 0
+    risky_ticks = 0
     collided = arrived = False
     steps = 0
     odom = sim.odometry.as_tuple()
     for steps in range(1, limit + 1):  # noqa: B007 - steps is read after the loop
         rgb, depth = sim.render()
         pose = odom[:3]
-        obs = Observation(rgb, depth, _to_base(world.goal, pose), sim.time_s, pose, sim)
+        goal = odom_to_base(world.goal, pose).astype(np.float32)
+        obs = Observation(rgb, depth, goal, sim.time_s, pose, sim)
         v, w = controller.act(obs)
         plan = getattr(controller, 'last_plan', None)
         if plan is not None and plan.risky:
-            c, s = math.cos(sim.yaw), math.sin(sim.yaw)
+            risky_ticks += 1
             wp = np.asarray(getattr(plan, 'raw_waypoints', plan.waypoints), np.float64)
-            risky.append(
-                np.stack(
-                    [sim.x + c * wp[:, 0] - s * wp[:, 1], sim.y + s * wp[:, 0] + c * wp[:, 1]],
-                    axis=1,
-                )
-            )
+            risky.append(base_to_odom(wp, sim.pose))
             if getattr(plan, 'correction_deg', None):
                 corrections += 1
             if getattr(plan, 'stopped', False):
@@ -164,4 +158,5 @@ def run_episode(
         risky_xy=risky,
         corrections=corrections,
         stops=stops,
+        risky_ticks=risky_ticks,
     )

@@ -2,18 +2,35 @@
 
 Held-out seeds: training episodes draw their world seeds from ``rng([seed, index])`` of
 ``sim.episodes.episode_spec`` with the training ``--seed`` (0 and 1 for the shipped model); the
-evaluation's closed-loop worlds are ``make_world(kind, world_seed0 + i)`` and its offline test
-episodes use generator seed ``test_seed``. ``run_evaluation`` checks that no evaluation world
-seed appears among the training episodes it is pointed at (``train_data``).
+evaluation's closed-loop worlds are ``make_world(kind, seed)`` with seeds counted up from
+``world_seed0`` (navigation: + 10000 per kind; embodiment: + 100000 + 10000 per (robot, kind);
+pretraining ablation: + 200000 + 10000 per kind) and its offline test episodes use generator
+seed ``test_seed``. ``run_evaluation`` skips every closed-loop world seed that appears among the
+training episodes it is pointed at (``train_data``) and drops such offline test episodes; the
+reports say how many were skipped.
+
+Closed-loop methods (``nav_methods``, ``embodiment_methods``):
+
+- ``ours_corr``: ours, Risk-Aware Correction on (the deployed behaviour);
+- ``ours_stoponly``: ours, risky plans always stop and turn in place, never rotated by the
+  correction head (``Policy.step(correction_mode='stop_only')``);
+- ``ours_nocorr``: ours, ``use_correction`` off (risky plans are driven as predicted);
+- ``ours_notoken``: the token-free model with correction (only with ``no_token_checkpoint``);
+- ``reactive``: the depth-only reactive baseline;
+- ``expert``: the privileged expert (true map and pose), the upper bound.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ['EvalConfig', 'EXPERIMENTS']
+from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
+
+__all__ = ['EvalConfig', 'EXPERIMENTS', 'METHODS', 'LABEL_SOURCES']
 
 EXPERIMENTS = ('perception', 'correction', 'navigation', 'embodiment', 'pretrain')
+METHODS = ('ours_corr', 'ours_stoponly', 'ours_nocorr', 'ours_notoken', 'reactive', 'expert')
+LABEL_SOURCES = ('exact', 'depth')  # Tables 2-3 test labels: simulator boxes, or depth fusion
 
 
 @dataclass
@@ -29,24 +46,47 @@ class EvalConfig:
     test_episodes: int = 24  # generated held-out episodes (robot platforms, easy/hard/indoor)
     test_seed: int = 9001  # generator seed of the held-out episodes
     test_frame_stride: int = 6  # every n-th frame of a test episode is a test source frame
+    test_labels: str = 'exact'  # Tables 2-3 labels: 'exact' sim geometry, 'depth' fusion
     world_seed0: int = 500_000  # first closed-loop world seed
-    episodes: int = 15  # closed-loop episodes per (world kind, method)
-    embodiment_episodes: int = 8  # per (world kind, robot, size) in experiment 4
+    episodes: int = 40  # closed-loop worlds per (robot, world kind); every method on each
+    embodiment_episodes: int = 40  # worlds per (robot, kind); every size and method on each
     ablation_episodes: int = 10  # per world kind for the pretraining ablation's SR
-    robot: str = 'turtlebot4'  # body of the closed-loop navigation table
+    robot: list[str] = field(default_factory=lambda: ['turtlebot4', 'go2'])  # Table 4 bodies
+    nav_methods: list[str] = field(default_factory=lambda: list(METHODS))  # Table 4 rows
     embodiment_robots: list[str] = field(default_factory=lambda: ['turtlebot4', 'go2'])
+    embodiment_methods: list[str] = field(default_factory=lambda: ['ours_corr', 'expert'])
     size_base: str = 'turtlebot4'  # height / P_max / limits of the S..L sizes
     image_size: int = 64
     max_steps: int = 0  # closed-loop step limit; 0: 2x straight-line time at top speed + 10 s
     correction_threshold: float | None = None  # tau; None: each checkpoint's calibrated, else 0.5
-    risk_threshold: float = 0.5  # delta_s
-    threads: int = 2
+    risk_threshold: float = DEFAULT_RISK_THRESHOLD_M  # delta_s
+    threads: int = 2  # torch threads of the offline experiments (this process)
+    workers: int = 2  # closed-loop worker processes (1: in this process), one torch thread each
+    progress: bool = True  # a tqdm bar per experiment
     seed: int = 0
 
     def __post_init__(self) -> None:
+        from ea_nav_core.embodiment import ROBOT_PROFILES
+
+        if isinstance(self.robot, str):  # EvalConfig(robot='go2') from Python
+            self.robot = [self.robot]
         bad = [e for e in self.experiments if e not in EXPERIMENTS]
         if bad:
             raise ValueError(f'eval.experiments: unknown {bad}; choose from {EXPERIMENTS}')
+        for name in ('nav_methods', 'embodiment_methods'):
+            bad = [m for m in getattr(self, name) if m not in METHODS]
+            if bad:
+                raise ValueError(f'eval.{name}: unknown {bad}; choose from {METHODS}')
+        for name in ('robot', 'embodiment_robots'):
+            bad = [r for r in getattr(self, name) if r not in ROBOT_PROFILES]
+            if bad:
+                raise ValueError(f'eval.{name}: unknown {bad}; choose from {list(ROBOT_PROFILES)}')
+        if not self.robot and 'navigation' in self.experiments:
+            raise ValueError('eval.robot: name at least one robot for the navigation table')
+        if self.test_labels not in LABEL_SOURCES:
+            raise ValueError(
+                f'eval.test_labels must be one of {LABEL_SOURCES}, got {self.test_labels!r}'
+            )
         for name in (
             'episodes',
             'embodiment_episodes',
@@ -54,6 +94,7 @@ class EvalConfig:
             'test_episodes',
             'test_frame_stride',
             'threads',
+            'workers',
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f'eval.{name} must be >= 1, got {getattr(self, name)}')

@@ -1,6 +1,7 @@
 """Controllers the closed-loop evaluation compares, behind one ``reset()`` / ``act(obs)`` face.
 
-- ``PolicyController``: the learned EA-Nav policy (with or without Risk-Aware Correction).
+- ``PolicyController``: the learned EA-Nav policy (with or without Risk-Aware Correction),
+  through ``ea_nav_core.control``, the same decisions the ROS node takes.
 - ``ExpertController``: the simulator's privileged planner + tracker (true map, true pose);
   the upper bound.
 - ``ReactiveController`` (``reactive.py``): the depth-only baseline.
@@ -8,10 +9,14 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from ea_nav_core.control import (
+    DEFAULT_GOAL_TOLERANCE_M,
+    ControlDecision,
+    ControlSettings,
+    plan_and_decide,
+)
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.evaluate.reactive import ReactiveController
 from ea_nav_core.sim.expert import Expert
@@ -40,32 +45,54 @@ class ExpertController:
 
 
 class PolicyController:
-    """Calls ``Policy.step`` each tick; keeps the last ``Plan`` for the plots."""
+    """The policy as the robot runs it: each tick is ``ea_nav_core.control.plan_and_decide``,
+    the decisions ``ea_nav_ros.decision`` takes for the node (hold still while the frame history
+    fills, zero at the goal, no forward motion when no correction is feasible, one clamp to the
+    limits).
 
-    def __init__(self, policy, profile: RobotProfile, use_correction: bool, name: str):
+    ``last_plan``: the tick's ``Plan`` (None when none was made, e.g. at the goal), for the
+    plots; ``last_decision``: its ``ControlDecision``. The observations are simulated, so they
+    are never stale; the goal tolerance is the simulator's arrival radius by default.
+    ``correction_mode='stop_only'``: risky plans always stop and turn in place, never rotated
+    (``Policy.step``'s ablation mode; with ``use_correction`` on).
+    """
+
+    def __init__(
+        self,
+        policy,
+        profile: RobotProfile,
+        use_correction: bool,
+        name: str,
+        *,
+        goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M,
+        correction_mode: str = 'full',
+    ):
         self.policy = policy
         self.profile = profile
         self.use_correction = use_correction
         self.name = name
+        self.settings = ControlSettings(
+            max_linear_speed=profile.max_linear_speed,
+            max_angular_speed=profile.max_angular_speed,
+            use_correction=use_correction,
+            goal_tolerance_m=goal_tolerance_m,
+            correction_mode=correction_mode,
+        )
         self.last_plan = None
+        self.last_decision: ControlDecision | None = None
 
     def reset(self) -> None:
         self.policy.reset()
         self.last_plan = None
+        self.last_decision = None
 
     def act(self, obs) -> tuple[float, float]:
-        plan = self.policy.step(
-            obs.rgb,
-            obs.depth_m,
-            obs.goal_base,
-            self.profile.embodiment,
-            obs.stamp_s,
-            use_correction=self.use_correction,
-            max_linear_speed=self.profile.max_linear_speed,
-            max_angular_speed=self.profile.max_angular_speed,
-        )
+        def step(**kwargs):
+            return self.policy.step(
+                obs.rgb, obs.depth_m, obs.goal_base, self.profile.embodiment, obs.stamp_s, **kwargs
+            )
+
+        decision, plan = plan_and_decide(step, obs.goal_base, [], self.settings)
         self.last_plan = plan
-        v, w = plan.cmd
-        if not (math.isfinite(v) and math.isfinite(w)):
-            return 0.0, 0.0
-        return float(v), float(w)
+        self.last_decision = decision
+        return decision.cmd

@@ -1,4 +1,11 @@
-"""Experiments 3 (navigation), 4 (embodiment awareness) and 5 (pretraining ablation)."""
+"""Experiments 3 (navigation, Table 4), 4 (embodiment awareness, Fig. 8 / Table 5) and the SR
+half of 5 (pretraining ablation, Fig. 7(b)), in closed loop on held-out worlds.
+
+Every method runs on the same worlds of a cell (the first worlds from the cell's seed on which
+the privileged expert finds a path for the body, training world seeds skipped). Episodes run in
+the worker pool (``parallel.WorkerPool``); each rate is reported with its Wilson 95 % interval,
+each difference of rates with Newcombe's interval (``metrics``).
+"""
 
 from __future__ import annotations
 
@@ -6,109 +13,58 @@ from pathlib import Path
 
 import numpy as np
 
-from ea_nav_core.embodiment import robot_profile
-from ea_nav_core.evaluate.navigation import (
-    episode_worlds,
-    expected_route,
-    nav_summary,
-    run_methods,
+from ea_nav_core.evaluate.navigation import rate_summary, select_worlds
+from ea_nav_core.evaluate.parallel import EpisodeJob, run_episode_job
+from ea_nav_core.evaluate.report import (
+    fmt,
+    fmt_diff,
+    fmt_pct,
+    fmt_rate,
+    markdown_table,
+    pyplot,
+    write_markdown,
 )
-from ea_nav_core.evaluate.report import fmt, fmt_pct, markdown_table, pyplot, write_markdown
-from ea_nav_core.sim.catalogue import body_sizes
 
-__all__ = ['navigation_experiment', 'embodiment_experiment', 'pretrain_experiment', 'NAV_METHODS']
+__all__ = [
+    'navigation_experiment',
+    'embodiment_experiment',
+    'pretrain_closed_loop',
+    'pretrain_experiment',
+    'paired_effect',
+    'route_match',
+    'NAV_METHODS',
+    'NAV_KINDS',
+    'EMBODIMENT_KINDS',
+    'BODY_SIZES',
+]
 
 NAV_METHODS = {
     'ours_corr': 'Ours (w/ corr)',
+    'ours_stoponly': 'Ours (stop-turn only)',
     'ours_nocorr': 'Ours (w/o corr)',
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
-    'expert': 'Privileged expert (upper bound)',
     'reactive': 'Depth-only reactive',
+    'expert': 'Privileged expert (upper bound)',
 }
 NAV_KINDS = ('easy', 'hard', 'indoor')
+EMBODIMENT_KINDS = ('gap', 'overhang', 'curb')
+BODY_SIZES = ('Body', 'Body+', 'Body++')
+_CI_NOTE = (
+    'Rates in % with their Wilson 95 % interval in brackets; differences in percentage points '
+    "with Newcombe's 95 % interval (hybrid Wilson score; it treats the two methods as "
+    'independent, which is conservative for methods run on the same worlds).'
+)
 
 
-def navigation_experiment(cfg, policies: dict, exclude: set[int], log) -> tuple[Path, dict]:
-    """Table 4: SR / SPL / CR per world kind for the five methods."""
-    profile = robot_profile(cfg.robot)
-    methods = [m for m in NAV_METHODS if m in policies or m in ('expert', 'reactive')]
-    results: dict[str, dict[str, dict]] = {}
-    rows_csv = []
-    for k_i, kind in enumerate(NAV_KINDS):
-        worlds = episode_worlds(
-            kind, profile, cfg.episodes, cfg.world_seed0 + 10_000 * k_i, exclude
-        )
-        outs = run_methods(
-            methods, kind, profile, cfg.robot, worlds, policies, cfg.image_size, log, cfg.max_steps
-        )
-        for m in methods:
-            results.setdefault(m, {})[kind] = nav_summary([o for o in outs if o.method == m])
-        rows_csv += [o.as_row() for o in outs]
-    header = ['Method'] + [f'{k} {x}' for k in NAV_KINDS for x in ('SR', 'SPL', 'CR')]
-    rows = [
-        [NAV_METHODS[m]]
-        + [
-            v
-            for k in NAV_KINDS
-            for v in (
-                fmt_pct(results[m][k]['SR']),
-                fmt_pct(results[m][k]['SPL']),
-                fmt_pct(results[m][k]['CR']),
-            )
-        ]
-        for m in methods
-    ]
-    goal = []
-    if 'ours_corr' in results and 'ours_nocorr' in results:
-        for kind in ('hard', 'indoor'):
-            a, b = results['ours_corr'][kind], results['ours_nocorr'][kind]
-            if b['SR'] > 0:
-                rel = (a['SR'] - b['SR']) / b['SR']
-                rel_txt, sr_ok = f'{100 * rel:+.0f} %', rel >= 0.25
-            else:  # w/o corr never succeeded: any success with it is an infinite gain
-                rel_txt, sr_ok = ('+inf' if a['SR'] > 0 else 'undefined (both 0)'), a['SR'] > 0
-            cr_ok = a['CR'] <= 0.5 * b['CR']
-            goal.append(
-                f'- `{kind}`: SR w/ corr {fmt_pct(a["SR"])} % vs w/o {fmt_pct(b["SR"])} '
-                f'% (relative {rel_txt}, goal >= +25 %: '
-                f'{"met" if sr_ok else "not met"}); CR {fmt_pct(a["CR"])} % vs '
-                f'{fmt_pct(b["CR"])} % (goal at most half: '
-                f'{"met" if cr_ok else "not met"})'
-            )
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-    width = 0.8 / len(methods)
-    for i, m in enumerate(methods):
-        xs = np.arange(len(NAV_KINDS)) + i * width
-        axes[0].bar(xs, [100 * results[m][k]['SR'] for k in NAV_KINDS], width, label=m)
-        axes[1].bar(xs, [100 * results[m][k]['CR'] for k in NAV_KINDS], width, label=m)
-    for ax, name in zip(axes, ('SR (%)', 'CR (%)'), strict=True):
-        ax.set_xticks(np.arange(len(NAV_KINDS)) + 0.4 - width / 2, NAV_KINDS)
-        ax.set_ylabel(name)
-        ax.set_ylim(0, 100)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f'Closed-loop navigation, {cfg.robot}, {cfg.episodes} episodes per cell')
-    fig.tight_layout()
-    out = Path(cfg.out)
-    fig.savefig(out / 'table4_navigation.png', dpi=110)
-    plt.close(fig)
-    _write_csv(out / 'table4_navigation_episodes.csv', rows_csv)
-    md = write_markdown(
-        out / 'table4_navigation.md',
-        'Table 4: closed-loop navigation (sim)',
+def _worlds_table(first: str, skipped_no_path: str, worlds_info: dict) -> str:
+    """Markdown table of the world seeds of each cell and how many were skipped."""
+    return markdown_table(
+        [first, 'Seeds', 'Training seeds skipped', skipped_no_path],
         [
-            f'Body: `{cfg.robot}`; {cfg.episodes} held-out worlds per kind (seeds from '
-            f'{cfg.world_seed0}, +10000 per kind), the same worlds for every method. An episode '
-            'ends at the goal (success), at the first collision (counted by CR) or at the step '
-            'limit. SR, SPL, CR in %.',
-            markdown_table(header, rows),
-            '![navigation](table4_navigation.png)',
-            '**Goal check** (with-correction SR >= 1.25x without in `hard` and `indoor`, '
-            'CR at most half):\n'
-            + ('\n'.join(goal) if goal else '- not evaluated (missing models)'),
+            [k, f'{v["seeds"][0]}..{v["seeds"][-1]}', v['skipped_training'], v['skipped_no_path']]
+            for k, v in worlds_info.items()
         ],
     )
-    return md, results
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -122,120 +78,544 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
-EMBODIMENT_KINDS = ('gap', 'overhang', 'curb')
+def route_match(outcome, expected: str | None) -> bool:
+    """Reached the goal (success, so no collision) by the size-appropriate route."""
+    return bool(outcome.success and not outcome.collided and expected is not None) and (
+        outcome.route == expected
+    )
 
 
-def embodiment_experiment(cfg, policies: dict, exclude: set[int], log) -> tuple[Path, dict]:
-    """Fig. 8 / Table 5: route by size, SR and CR per size in gap / overhang / curb."""
-    from ea_nav_core.sim.plot import plot_topdown
+def paired_effect(a: list, b: list, flag: str = 'success') -> dict:
+    """``flag`` rate of ``a`` minus that of ``b``, episodes paired by world (same order).
 
-    results = {}
-    rows = []
-    rows_csv = []
-    plots = []
+    Returns d, lo, hi (Newcombe's interval), n and the discordant worlds: ``a_only`` (a has the
+    flag, b not) and ``b_only``.
+    """
+    from ea_nav_core.metrics import rate_difference_interval
+
+    if [o.world_seed for o in a] != [o.world_seed for o in b]:
+        raise ValueError('paired_effect: the two methods ran on different worlds')
+    fa = [bool(getattr(o, flag)) for o in a]
+    fb = [bool(getattr(o, flag)) for o in b]
+    n = len(a)
+    d, lo, hi = rate_difference_interval(sum(fa), n, sum(fb), n)
+    return {
+        'd': d,
+        'lo': lo,
+        'hi': hi,
+        'n': n,
+        'a_only': sum(x and not y for x, y in zip(fa, fb, strict=True)),
+        'b_only': sum(y and not x for x, y in zip(fa, fb, strict=True)),
+    }
+
+
+def _verdict(effect: dict, better: str = 'higher') -> str:
+    if effect['d'] != effect['d']:
+        return 'undefined'
+    if effect['lo'] > 0:
+        return f'{better} (interval above 0)'
+    if effect['hi'] < 0:
+        return f'{"lower" if better == "higher" else "higher"} (interval below 0)'
+    return 'no difference resolved at this n (interval contains 0)'
+
+
+def _cell_log(log, label: str, s: dict) -> None:
+    log(
+        f'{label}: SR {s["SR"]:.2f} CR {s["CR"]:.2f} TO {s["TO"]:.2f} (n {s["n"]}, '
+        f'corrections {s["corrections"]}, stop turns {s["stops"]})'
+    )
+
+
+# ------------------------------------------------------------------------------ Table 4
+def navigation_experiment(
+    cfg, pool, methods: list[str], exclude: set[int], log
+) -> tuple[Path, dict]:
+    """Table 4: SR / CR / timeouts with intervals per (robot, world kind, method)."""
     out = Path(cfg.out)
-    for r_i, robot in enumerate(cfg.embodiment_robots):
-        sizes = body_sizes(robot)
-        for k_i, kind in enumerate(EMBODIMENT_KINDS):
-            seed0 = cfg.world_seed0 + 100_000 + 10_000 * (3 * r_i + k_i)
-            # the same worlds for the three sizes: take seeds where every size has a path
-            base = sizes['Body']
-            worlds = []
-            seed = seed0
-            while len(worlds) < cfg.embodiment_episodes and seed < seed0 + 2000:
-                cand = episode_worlds(kind, base, 1, seed, exclude)[0]
-                seed = cand[0].seed + 1
-                if all(expected_route(cand[0], p) is not None for p in sizes.values()):
-                    worlds.append(cand[0])
-            traj_for_plot = {}
-            risky_for_plot = []
-            for size, prof in sizes.items():
-                from ea_nav_core.evaluate.controllers import path_length_m
-                from ea_nav_core.sim.expert import Expert
-
-                ws = [(w, path_length_m(Expert(w, prof).path)) for w in worlds]
-                outs = run_methods(
-                    ['ours_corr'],
-                    kind,
-                    prof,
-                    f'{robot}:{size}',
-                    ws,
-                    policies,
-                    cfg.image_size,
-                    log,
-                    cfg.max_steps,
-                )
-                expected = [expected_route(w, prof) for w in worlds]
-                match = [o.route == e for o, e in zip(outs, expected, strict=True)]
-                s = nav_summary(outs)
-                taken = [o.route or 'none' for o in outs]
-                results[(robot, kind, size)] = {
-                    **s,
-                    'route_match': float(np.mean(match)),
-                    'expected': expected,
-                    'taken': taken,
-                }
+    jobs: list[EpisodeJob] = []
+    worlds_info: dict = {}
+    for robot in cfg.robot:
+        for k_i, kind in enumerate(NAV_KINDS):
+            seed0 = cfg.world_seed0 + 10_000 * k_i
+            worlds, counts = select_worlds(pool, kind, robot, cfg.episodes, seed0, exclude)
+            worlds_info[f'{robot}/{kind}'] = {
+                'seed0': seed0,
+                'seeds': [s for s, _ in worlds],
+                **counts,
+            }
+            for m in methods:
+                for s, plan in worlds:
+                    jobs.append(
+                        EpisodeJob(
+                            m, kind, s, robot, '', plan[''][1], cfg.image_size, cfg.max_steps
+                        )
+                    )
+    outs = pool.map(run_episode_job, jobs, desc='navigation episodes')
+    by: dict[tuple, list] = {}
+    for job, o in zip(jobs, outs, strict=True):
+        by.setdefault((job.robot, job.kind, job.method), []).append(o)
+    results: dict = {}
+    for robot in cfg.robot:
+        for kind in NAV_KINDS:
+            for m in methods:
+                s = rate_summary(by[(robot, kind, m)])
+                results.setdefault(robot, {}).setdefault(kind, {})[m] = s
+                _cell_log(log, f'{robot} {kind} {m}', s)
+    _write_csv(
+        out / 'table4_navigation_episodes.csv',
+        [{**o.as_row(), 'robot': j.robot} for j, o in zip(jobs, outs, strict=True)],
+    )
+    effects = {}
+    sections = [
+        f'Bodies: {", ".join(f"`{r}`" for r in cfg.robot)}; {cfg.episodes} held-out worlds per '
+        f'(body, kind), seeds counted up from {cfg.world_seed0} (+10000 per kind; the same '
+        'seeds for every body), skipping training world seeds and worlds where the privileged '
+        'expert finds no path for the body. Every method runs on the same worlds. An episode '
+        'ends at the goal (success), at the first collision (CR) or at the step limit '
+        '(timeout, TO). ' + _CI_NOTE,
+        '- **Ours (w/ corr)**: the deployed behaviour (risky plan: rotate by the smallest '
+        'feasible correction bin; none feasible: stop and turn in place).\n'
+        '- **Ours (stop-turn only)**: every risky plan stops and turns in place; the correction '
+        'head never rotates a plan (it still picks the side of the turn, as in the deployed '
+        'stop turn).\n'
+        '- **Ours (w/o corr)**: risky plans are driven as predicted.\n'
+        '- Ticks: *corrections* = ticks whose plan was rotated by a non-zero bin, *stop turns* '
+        '= ticks with no forward motion because of risk, *risky* = ticks whose raw plan was '
+        "predicted under the risk threshold; totals over the cell's episodes.",
+        _worlds_table('Body / kind', 'No expert path skipped', worlds_info),
+    ]
+    for robot in cfg.robot:
+        res = results[robot]
+        sections.append(f'## `{robot}`')
+        sections.append(
+            markdown_table(
+                ['Method'] + [f'{k} SR' for k in NAV_KINDS],
+                [
+                    [NAV_METHODS[m]]
+                    + [fmt_rate(res[k][m]['success'], res[k][m]['n']) for k in NAV_KINDS]
+                    for m in methods
+                ],
+            )
+        )
+        rows = []
+        for m in methods:
+            for k in NAV_KINDS:
+                s = res[k][m]
                 rows.append(
                     [
+                        NAV_METHODS[m],
+                        k,
+                        s['n'],
+                        fmt_rate(s['success'], s['n']),
+                        fmt_rate(s['collided'], s['n']),
+                        fmt_rate(s['timeout'], s['n']),
+                        fmt_pct(s['SPL']),
+                        s['corrections'],
+                        s['stops'],
+                        s['risky_ticks'],
+                        s['ticks'],
+                    ]
+                )
+        sections.append(
+            markdown_table(
+                [
+                    'Method',
+                    'World',
+                    'n',
+                    'SR',
+                    'CR',
+                    'Timeout',
+                    'SPL',
+                    'Correction ticks',
+                    'Stop-turn ticks',
+                    'Risky ticks',
+                    'Ticks',
+                ],
+                rows,
+            )
+        )
+        effects[robot] = _effects_section(robot, methods, by, sections)
+    png = out / 'table4_navigation.png'
+    _navigation_plot(cfg, results, methods, png)
+    sections.append(f'![navigation]({png.name})')
+    md = write_markdown(
+        out / 'table4_navigation.md', 'Table 4: closed-loop navigation (sim)', sections
+    )
+    return md, {'results': results, 'effects': effects, 'worlds': worlds_info}
+
+
+def _pooled(by: dict, robot: str, method: str) -> list:
+    return [o for k in NAV_KINDS for o in by[(robot, k, method)]]
+
+
+def _effects_section(robot: str, methods: list[str], by: dict, sections: list[str]) -> dict:
+    """The paired comparisons of the ablations, appended to ``sections``; returns them."""
+    pairs = [
+        ('ours_corr', 'ours_stoponly', "the correction head's own effect"),
+        ('ours_stoponly', 'ours_nocorr', "the stop turn's effect"),
+        ('ours_corr', 'ours_nocorr', "correction + stop turn together (the paper's ablation)"),
+    ]
+    effects: dict = {}
+    for a, b, what in pairs:
+        if a not in methods or b not in methods:
+            continue
+        rows = []
+        eff_pair: dict = {}
+        for kind in (*NAV_KINDS, 'all'):
+            ea = _pooled(by, robot, a) if kind == 'all' else by[(robot, kind, a)]
+            eb = _pooled(by, robot, b) if kind == 'all' else by[(robot, kind, b)]
+            sr = paired_effect(ea, eb, 'success')
+            cr = paired_effect(ea, eb, 'collided')
+            eff_pair[kind] = {'SR': sr, 'CR': cr}
+            sa, sb = sum(o.success for o in ea), sum(o.success for o in eb)
+            rows.append(
+                [
+                    kind,
+                    sr['n'],
+                    fmt_rate(sa, sr['n']),
+                    fmt_rate(sb, sr['n']),
+                    fmt_diff(sr['d'], sr['lo'], sr['hi']),
+                    f'{sr["a_only"]} / {sr["b_only"]}',
+                    fmt_diff(cr['d'], cr['lo'], cr['hi']),
+                    _verdict(sr),
+                ]
+            )
+        effects[f'{a}-{b}'] = eff_pair
+        sections.append(
+            f'**{NAV_METHODS[a]} minus {NAV_METHODS[b]}** on `{robot}`: {what}. '
+            '"Worlds won" counts the worlds where only one of the two succeeded.'
+        )
+        sections.append(
+            markdown_table(
+                [
+                    'World',
+                    'n',
+                    f'SR {NAV_METHODS[a]}',
+                    f'SR {NAV_METHODS[b]}',
+                    'Delta SR (pp)',
+                    'Worlds won (first / second)',
+                    'Delta CR (pp)',
+                    'SR verdict',
+                ],
+                rows,
+            )
+        )
+    if 'ours_corr' in methods and 'ours_nocorr' in methods:
+        goal = []
+        for kind in ('hard', 'indoor'):
+            a, b = by[(robot, kind, 'ours_corr')], by[(robot, kind, 'ours_nocorr')]
+            sa, sb = np.mean([o.success for o in a]), np.mean([o.success for o in b])
+            ca, cb = np.mean([o.collided for o in a]), np.mean([o.collided for o in b])
+            sr_ok = sa >= 1.25 * sb and sa > 0
+            eff = effects['ours_corr-ours_nocorr'][kind]['SR']
+            goal.append(
+                f'- `{kind}`: SR {fmt_pct(sa)} vs {fmt_pct(sb)} % (goal w/ corr >= 1.25x w/o: '
+                f'{"met" if sr_ok else "not met"} on the point estimates; difference '
+                f'{fmt_diff(eff["d"], eff["lo"], eff["hi"])} pp: {_verdict(eff)}); CR '
+                f'{fmt_pct(ca)} vs {fmt_pct(cb)} % (goal at most half: '
+                f'{"met" if ca <= 0.5 * cb else "not met"})'
+            )
+        sections.append(f'**Goal check** on `{robot}`:\n' + '\n'.join(goal))
+    return effects
+
+
+def _navigation_plot(cfg, results: dict, methods: list[str], png: Path) -> None:
+    plt = pyplot()
+    robots = list(results)
+    fig, axes = plt.subplots(len(robots), 2, figsize=(12, 3.8 * len(robots)), squeeze=False)
+    width = 0.8 / len(methods)
+    for r_i, robot in enumerate(robots):
+        for c_i, (rate, label) in enumerate((('SR', 'SR (%)'), ('CR', 'CR (%)'))):
+            ax = axes[r_i, c_i]
+            for i, m in enumerate(methods):
+                xs = np.arange(len(NAV_KINDS)) + i * width
+                vals = np.array([100 * results[robot][k][m][rate] for k in NAV_KINDS])
+                ci = np.array([results[robot][k][m][f'{rate}_ci'] for k in NAV_KINDS]) * 100
+                err = np.stack([vals - ci[:, 0], ci[:, 1] - vals])
+                ax.bar(xs, vals, width, yerr=err, capsize=2, label=m)
+            ax.set_xticks(np.arange(len(NAV_KINDS)) + 0.4 - width / 2, NAV_KINDS)
+            ax.set_ylabel(label)
+            ax.set_ylim(0, 100)
+            ax.set_title(f'{robot}: {rate} with Wilson 95 % intervals', fontsize=9)
+        axes[r_i, 0].legend(fontsize=7)
+    fig.suptitle(f'Closed-loop navigation, {cfg.episodes} worlds per cell')
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- Table 5 / Fig. 8
+def embodiment_experiment(
+    cfg, pool, methods: list[str], exclude: set[int], log
+) -> tuple[Path, dict]:
+    """Fig. 8 / Table 5: route match, SR, CR per (robot, world kind, size, method).
+
+    The size-appropriate route is the one the privileged expert's plan takes for that body in
+    that world; an episode is a route match only when it reaches the goal by that route."""
+    from ea_nav_core.metrics import wilson_interval
+    from ea_nav_core.sim.plot import plot_topdown
+    from ea_nav_core.sim.worlds import make_world
+
+    out = Path(cfg.out)
+    jobs: list[EpisodeJob] = []
+    expected: dict[tuple, str | None] = {}
+    cells: list[tuple[str, str]] = []
+    worlds_info: dict = {}
+    for r_i, robot in enumerate(cfg.embodiment_robots):
+        for k_i, kind in enumerate(EMBODIMENT_KINDS):
+            seed0 = cfg.world_seed0 + 100_000 + 10_000 * (3 * r_i + k_i)
+            worlds, counts = select_worlds(
+                pool,
+                kind,
+                robot,
+                cfg.embodiment_episodes,
+                seed0,
+                exclude,
+                sizes=BODY_SIZES,
+                need_route=True,
+            )
+            cells.append((robot, kind))
+            worlds_info[f'{robot}/{kind}'] = {
+                'seed0': seed0,
+                'seeds': [s for s, _ in worlds],
+                **counts,
+            }
+            for m in methods:
+                for size in BODY_SIZES:
+                    for s, plan in worlds:
+                        expected[(robot, kind, size, s)] = plan[size][0]
+                        jobs.append(
+                            EpisodeJob(
+                                m,
+                                kind,
+                                s,
+                                robot,
+                                size,
+                                plan[size][1],
+                                cfg.image_size,
+                                cfg.max_steps,
+                            )
+                        )
+    outs = pool.map(run_episode_job, jobs, desc='embodiment episodes')
+    by: dict[tuple, list] = {}
+    rows_csv = []
+    for job, o in zip(jobs, outs, strict=True):
+        exp = expected[(job.robot, job.kind, job.size, job.seed)]
+        match = route_match(o, exp)
+        by.setdefault((job.robot, job.kind, job.size, job.method), []).append((o, exp, match))
+        rows_csv.append(
+            {
+                **o.as_row(),
+                'robot': job.robot,
+                'size': job.size,
+                'expected_route': exp,
+                'route_match': match,
+            }
+        )
+    _write_csv(out / 'table5_embodiment_episodes.csv', rows_csv)
+    results: dict = {}
+    rows = []
+    for m in methods:
+        for robot, kind in cells:
+            for size in BODY_SIZES:
+                items = by[(robot, kind, size, m)]
+                outs_c = [o for o, _, _ in items]
+                s = rate_summary(outs_c)
+                k_match = sum(match for _, _, match in items)
+                wrong = sum(o.success and not match for o, _, match in items)
+                taken = [o.route or 'none' for o in outs_c]
+                taken_ok = [o.route or 'none' for o in outs_c if o.success]
+                exp = [str(e) for _, e, _ in items]
+                cell = {
+                    **s,
+                    'route_match_k': int(k_match),
+                    'route_match': k_match / s['n'],
+                    'route_match_ci': wilson_interval(k_match, s['n']),
+                    'wrong_route_successes': int(wrong),
+                    'taken': taken,
+                    'expected': exp,
+                }
+                results['/'.join((m, robot, kind, size))] = cell
+                _cell_log(log, f'{m} {robot} {kind} {size}', s)
+                rows.append(
+                    [
+                        NAV_METHODS[m],
                         robot,
                         kind,
                         size,
-                        fmt_pct(float(np.mean(match))),
-                        ', '.join(f'{r}:{taken.count(r)}' for r in sorted(set(taken))),
-                        ', '.join(
-                            f'{r}:{expected.count(r)}' for r in sorted({str(e) for e in expected})
-                        ),
-                        fmt_pct(s['SR']),
-                        fmt_pct(s['CR']),
+                        s['n'],
+                        fmt_rate(k_match, s['n']),
+                        fmt_rate(s['success'], s['n']),
+                        fmt_rate(s['collided'], s['n']),
+                        fmt_rate(s['timeout'], s['n']),
+                        wrong,
+                        _counts(exp),
+                        _counts(taken_ok) or '-',
+                        _counts(taken),
                     ]
                 )
-                for o, e in zip(outs, expected, strict=True):
-                    rows_csv.append({**o.as_row(), 'expected_route': e})
-                traj_for_plot[f'{size} ({outs[0].route or "none"})'] = outs[0].trajectory
-                for r in outs[0].risky_xy:
-                    risky_for_plot.append(r)
-            png = out / f'fig8_{robot}_{kind}.png'
-            rp = np.concatenate(risky_for_plot) if risky_for_plot else None
-            plot_topdown(
-                worlds[0],
-                traj_for_plot,
-                png,
-                risky_points=rp,
-                title=f'{robot} in {kind} (seed {worlds[0].seed}): routes by size',
-            )
-            plots.append(png.name)
-    good = [v for v in results.values()]
-    overall_match = float(np.mean([v['route_match'] for v in good]))
-    overall_cr = float(np.mean([v['CR'] for v in good]))
-    _write_csv(out / 'table5_embodiment_episodes.csv', rows_csv)
+    overall: dict = {}
+    overall_rows = []
+    for m in methods:
+        cells_m = [v for k, v in results.items() if k.startswith(m + '/')]
+        n = sum(v['n'] for v in cells_m)
+        k_match = sum(v['route_match_k'] for v in cells_m)
+        k_coll = sum(v['collided'] for v in cells_m)
+        k_succ = sum(v['success'] for v in cells_m)
+        overall[m] = {
+            'n': n,
+            'route_match': k_match / n if n else float('nan'),
+            'route_match_ci': wilson_interval(k_match, n),
+            'CR': k_coll / n if n else float('nan'),
+            'CR_ci': wilson_interval(k_coll, n),
+            'SR': k_succ / n if n else float('nan'),
+        }
+        per_size = []
+        for size in BODY_SIZES:
+            cs = [
+                v for k, v in results.items() if k.startswith(m + '/') and k.endswith('/' + size)
+            ]
+            ns, ks = sum(v['n'] for v in cs), sum(v['route_match_k'] for v in cs)
+            per_size.append(fmt_rate(ks, ns))
+        overall_rows.append(
+            [
+                NAV_METHODS[m],
+                n,
+                fmt_rate(k_match, n),
+                *per_size,
+                fmt_rate(k_succ, n),
+                fmt_rate(k_coll, n),
+            ]
+        )
+    plots = _embodiment_plots(cfg, cells, worlds_info, by, methods, out, make_world, plot_topdown)
+    checks = []
+    if 'ours_corr' in overall:
+        o = overall['ours_corr']
+        checks.append(
+            f'**Goal check** (ours w/ corr): route match over all cells '
+            f'{fmt_pct(o["route_match"])} % {_ci(o["route_match_ci"])} (goal >= 90 %: '
+            f'{"met" if o["route_match"] >= 0.9 else "not met"}); CR over all cells '
+            f'{fmt_pct(o["CR"])} % {_ci(o["CR_ci"])} (goal <= 10 %: '
+            f'{"met" if o["CR"] <= 0.1 else "not met"}).'
+        )
+    if 'expert' in overall:
+        checks.append(
+            f'The privileged expert, tracking its own plan, matches its route in '
+            f'{fmt_pct(overall["expert"]["route_match"])} % of the episodes: the ceiling of the '
+            'metric with this tracker and these route regions.'
+        )
     md = write_markdown(
         out / 'table5_embodiment.md',
         'Figure 8 / Table 5: embodiment awareness (sim)',
         [
-            f'{cfg.embodiment_episodes} held-out worlds per (robot, kind); the same worlds for '
-            'Body, Body+ (L, W x1.5) and Body++ (x2). The size-appropriate route is the one the '
-            "privileged expert's plan takes for that body. Policy: ours with correction.",
+            f'{cfg.embodiment_episodes} held-out worlds per (robot, kind), seeds from '
+            f'{cfg.world_seed0 + 100_000} (+10000 per (robot, kind)), the same worlds for Body, '
+            'Body+ (L, W x1.5) and Body++ (x2): worlds where the privileged expert has a path '
+            'for all three sizes through one of the route regions. The size-appropriate route '
+            "is the one the expert's plan takes for that body in that world. **Route match**: "
+            'the episode reached the goal (success, no collision) by that route; a stuck, '
+            'timed-out or collided episode is never a match, whatever region it visited. '
+            '"Wrong-route successes": reached the goal by another route. ' + _CI_NOTE,
             markdown_table(
                 [
+                    'Method',
                     'Robot',
                     'World',
                     'Size',
-                    'Route match (%)',
-                    'Routes taken',
+                    'n',
+                    'Route match',
+                    'SR',
+                    'CR',
+                    'Timeout',
+                    'Wrong-route successes',
                     'Expected routes',
-                    'SR (%)',
-                    'CR (%)',
+                    'Routes of successes',
+                    'Regions visited (all episodes)',
                 ],
                 rows,
             ),
-            f'**Goal check**: route match over all cells {fmt_pct(overall_match)} % '
-            f'(goal >= 90 %: {"met" if overall_match >= 0.9 else "not met"}); mean CR '
-            f'{fmt_pct(overall_cr)} % '
-            f'(goal <= 10 %: {"met" if overall_cr <= 0.1 else "not met"}).',
+            '**Over all cells** (pooled episodes; route match per size over both robots and '
+            'three kinds):',
+            markdown_table(
+                [
+                    'Method',
+                    'n',
+                    'Route match',
+                    *(f'Route match {s}' for s in BODY_SIZES),
+                    'SR',
+                    'CR',
+                ],
+                overall_rows,
+            ),
+            '\n'.join(checks) if checks else '',
+            _worlds_table('Robot / kind', 'Skipped (no path / route)', worlds_info),
             '\n'.join(f'![{p}]({p})' for p in plots),
         ],
     )
-    return md, results
+    return md, {'cells': results, 'overall': overall, 'worlds': worlds_info}
+
+
+def _ci(ci) -> str:
+    from ea_nav_core.evaluate.report import fmt_ci
+
+    return fmt_ci(ci)
+
+
+def _counts(names: list[str]) -> str:
+    return ', '.join(f'{r}:{names.count(r)}' for r in sorted(set(names)))
+
+
+def _embodiment_plots(cfg, cells, worlds_info, by, methods, out, make_world, plot_topdown):
+    """Top-down plot of the first world of each (robot, kind): one learned method's routes."""
+    learned = [m for m in methods if m.startswith('ours')]
+    method = learned[0] if learned else methods[0]
+    plots = []
+    for robot, kind in cells:
+        seed = worlds_info[f'{robot}/{kind}']['seeds'][0]
+        traj, risky = {}, []
+        for size in BODY_SIZES:
+            o, exp, match = by[(robot, kind, size, method)][0]
+            state = 'success' if o.success else 'collision' if o.collided else 'timeout'
+            traj[f'{size} ({o.route or "none"}, {state}; expected {exp})'] = o.trajectory
+            risky.extend(o.risky_xy)
+        png = out / f'fig8_{robot}_{kind}.png'
+        plot_topdown(
+            make_world(kind, seed),
+            traj,
+            png,
+            risky_points=np.concatenate(risky) if risky else None,
+            title=f'{robot} in {kind} (seed {seed}), {method}: routes by size',
+        )
+        plots.append(png.name)
+    return plots
+
+
+# --------------------------------------------------------------------------- Fig. 7(b), SR
+def pretrain_closed_loop(
+    cfg, pool, methods: dict[str, str], exclude: set[int], log
+) -> dict[str, dict]:
+    """SR (no correction) of the stage-1 checkpoints: ``methods`` maps a pool method key to its
+    run directory; returns run -> kind -> ``rate_summary``. Body: ``cfg.robot[0]``."""
+    robot = cfg.robot[0] if cfg.robot else 'turtlebot4'
+    jobs = []
+    for k_i, kind in enumerate(('easy', 'hard')):
+        seed0 = cfg.world_seed0 + 200_000 + 10_000 * k_i
+        worlds, _ = select_worlds(pool, kind, robot, cfg.ablation_episodes, seed0, exclude)
+        for m in methods:
+            for s, plan in worlds:
+                jobs.append(
+                    EpisodeJob(m, kind, s, robot, '', plan[''][1], cfg.image_size, cfg.max_steps)
+                )
+    outs = pool.map(run_episode_job, jobs, desc='pretrain ablation episodes')
+    by: dict[tuple, list] = {}
+    for job, o in zip(jobs, outs, strict=True):
+        by.setdefault((methods[job.method], job.kind), []).append(o)
+    sr: dict[str, dict] = {}
+    for (run, kind), outs_c in by.items():
+        s = rate_summary(outs_c)
+        sr.setdefault(run, {})[kind] = s
+        _cell_log(log, f'stage1 {Path(run).name} {kind}', s)
+    return sr
 
 
 def pretrain_experiment(cfg, runs: list[str], val_loss: dict, sr: dict) -> Path:
@@ -257,7 +637,9 @@ def pretrain_experiment(cfg, runs: list[str], val_loss: dict, sr: dict) -> Path:
                 label,
                 fmt(tail, 4),
                 fmt(val_loss.get(run), 4),
-                ' / '.join(f'{k} {fmt_pct(v["SR"])}' for k, v in sr.get(run, {}).items()),
+                ' / '.join(
+                    f'{k} {fmt_rate(v["success"], v["n"])}' for k, v in sr.get(run, {}).items()
+                ),
             ]
         )
     axes[0].set_xlabel('step')
@@ -271,6 +653,7 @@ def pretrain_experiment(cfg, runs: list[str], val_loss: dict, sr: dict) -> Path:
     out = Path(cfg.out)
     fig.savefig(out / 'fig7b_pretrain_ablation.png', dpi=110)
     plt.close(fig)
+    robot = cfg.robot[0] if cfg.robot else 'turtlebot4'
     return write_markdown(
         out / 'fig7b_pretrain_ablation.md',
         'Figure 7(b): embodiment token in pretraining (sim)',
@@ -278,7 +661,8 @@ def pretrain_experiment(cfg, runs: list[str], val_loss: dict, sr: dict) -> Path:
             'Stage 1 only (behaviour cloning of the action branch), same data, seed and steps; '
             'the only difference is `use_embodiment_token`. Train loss = mean of the last 5 '
             'logged values; held-out loss on the held-out test episodes; closed-loop SR '
-            f'without correction ({cfg.ablation_episodes} worlds per kind, `{cfg.robot}`).',
+            f'without correction ({cfg.ablation_episodes} worlds per kind, `{robot}`, seeds '
+            f'from {cfg.world_seed0 + 200_000}), in % with the Wilson 95 % interval.',
             markdown_table(['Run', 'Train BC loss (end)', 'Held-out BC loss', 'SR (%)'], rows),
             '![pretrain ablation](fig7b_pretrain_ablation.png)',
         ],

@@ -1,4 +1,9 @@
-"""Tables 2 and 3 from the offline test set (see ``offline.py``)."""
+"""Tables 2 and 3 from the offline test set (see ``offline.py``).
+
+Rates come with their Wilson 95 % interval (``metrics.wilson_interval``) from the counts
+behind them; ``LABEL_TEXT`` says in the report where the test labels come from
+(``EvalConfig.test_labels``).
+"""
 
 from __future__ import annotations
 
@@ -6,9 +11,33 @@ from pathlib import Path
 
 import numpy as np
 
-from ea_nav_core.evaluate.report import fmt, fmt_pct, markdown_table, pyplot, write_markdown
+from ea_nav_core.evaluate.report import (
+    fmt,
+    fmt_pct,
+    fmt_rate,
+    markdown_table,
+    pyplot,
+    write_markdown,
+)
 
-__all__ = ['perception_table', 'correction_table']
+__all__ = ['perception_table', 'correction_table', 'LABEL_TEXT']
+
+LABEL_TEXT = {
+    'exact': (
+        "labelled from the simulator's exact geometry (the episode's boxes this body can hit, "
+        '`train.exact_labels`: footprint clearance along each trajectory, scaled and rotated '
+        'risk trajectories, feasible bins), not from the depth-fusion labeller'
+    ),
+    'depth': (
+        'labelled by the Risk Trajectory Augmentation from the recorded depth (the training '
+        "labeller: RANSAC ground, fused occupancy), so the scores inherit that labeller's errors"
+    ),
+}
+
+
+def _rate(num_mask, den_mask, digits: int = 1) -> str:
+    num_mask, den_mask = np.asarray(num_mask, bool), np.asarray(den_mask, bool)
+    return fmt_rate(int((num_mask & den_mask).sum()), int(den_mask.sum()), digits)
 
 
 def _per_size(test, fn):
@@ -25,6 +54,7 @@ def perception_table(
     n_frames: int,
     n_episodes: int,
     max_distance_m: float = 3.0,
+    labels: str = 'exact',
 ) -> tuple[Path, dict]:
     """Table 2. Labels are clipped at the model's ``max_distance_m`` (as its training
     targets are), so MAE does not count distances the model is never asked to tell apart."""
@@ -47,18 +77,23 @@ def perception_table(
         lambda m: (int(m.sum()), int((true_min[m] < delta).sum()), int((true_min[m] < 0).sum())),
     )
     rows = []
-    for s, r in res_aug.items():
-        row = [
-            s,
-            *counts[s],
-            fmt_pct(r['TPR']),
-            fmt_pct(r['TPR_star']),
-            fmt_pct(r['FAR'], 2),
+    names_all = np.array(test.size)
+
+    def cells(pred, r, m):
+        hi_pred = pred[m].min(1) < delta
+        t = true_min[m]
+        return [
+            _rate(hi_pred, t < delta),
+            _rate(hi_pred, t < 0),
+            _rate(hi_pred, t >= delta, 2),
             fmt(r['MAE']),
         ]
+
+    for s, r in res_aug.items():
+        m = names_all == s
+        row = [s, *counts[s], *cells(pred_aug, r, m)]
         if res_no is not None:
-            q = res_no[s]
-            row += [fmt_pct(q['TPR']), fmt_pct(q['TPR_star']), fmt_pct(q['FAR'], 2), fmt(q['MAE'])]
+            row += cells(pred_noaug, res_no[s], m)
         rows.append(row)
     header = [
         'Size',
@@ -123,9 +158,9 @@ def perception_table(
         [
             f'Held-out test set: {n_episodes} episodes (generator seed {cfg.test_seed}, robot '
             f'platforms, easy/hard/indoor), {n_frames} source frames (every '
-            f'{cfg.test_frame_stride}th), each labelled by the Risk Trajectory Augmentation for '
-            f'every size (square footprints on `{cfg.size_base}` height). High-risk: label min '
-            f'distance < {delta} m; TPR, TPR*, FAR in %, MAE in m (labels clipped at '
+            f'{cfg.test_frame_stride}th), each {LABEL_TEXT[labels]}, for every size (square '
+            f'footprints on `{cfg.size_base}` height). High-risk: label min distance < {delta} '
+            f'm; TPR, TPR*, FAR in % with the Wilson 95 % interval, MAE in m (labels clipped at '
             f'{max_distance_m:g} m as in training).',
             markdown_table(header, rows),
             '![perception](table2_perception.png)',
@@ -136,7 +171,7 @@ def perception_table(
     return md, {'aug': res_aug, 'noaug': res_no, 'counts': counts}
 
 
-def correction_table(cfg, test, p_corr: np.ndarray) -> tuple[Path, dict]:
+def correction_table(cfg, test, p_corr: np.ndarray, labels: str = 'exact') -> tuple[Path, dict]:
     from ea_nav_core.metrics import correction_metrics, random_correction_baseline
 
     delta = cfg.risk_threshold
@@ -152,16 +187,18 @@ def correction_table(cfg, test, p_corr: np.ndarray) -> tuple[Path, dict]:
         ours = correction_metrics(p_corr[m], test.feasible[m], tau)
         rand = random_correction_baseline(test.feasible[m], rng)
         any_feasible = float(test.feasible[m].any(1).mean()) if m.any() else float('nan')
-        res[s] = {'ours': ours, 'random': rand, 'n': int(m.sum()), 'any_feasible': any_feasible}
+        n = int(m.sum())
+        res[s] = {'ours': ours, 'random': rand, 'n': n, 'any_feasible': any_feasible}
+        k_any = int(test.feasible[m].any(1).sum())
         rows.append(
             [
                 s,
-                int(m.sum()),
-                fmt_pct(any_feasible),
-                fmt_pct(ours['CSR']),
+                n,
+                fmt_rate(k_any, n),
+                fmt_rate(int(round(ours['CSR'] * n)) if n else 0, n),
                 fmt(ours['MDA'], 1),
                 fmt_pct(ours['IoU_bin']),
-                fmt_pct(rand['CSR']),
+                fmt_rate(int(round(rand['CSR'] * n)) if n else 0, n),
                 fmt(rand['MDA'], 1),
             ]
         )
@@ -191,9 +228,11 @@ def correction_table(cfg, test, p_corr: np.ndarray) -> tuple[Path, dict]:
         out / 'table3_correction.md',
         'Table 3: Risk-Aware Correction (sim)',
         [
-            f'The high-risk samples of the Table 2 test set (label min < {delta} m). Ours: bins '
-            f'with p > tau = {tau}, the smallest |angle| (DESIGN rule); no decodable bin counts '
-            'as a failure. Random: a uniform angle in [-45, 45] deg snapped to the nearest bin. '
+            f'The high-risk samples of the Table 2 test set (label min < {delta} m; '
+            f'{LABEL_TEXT[labels]}). Rates in % with the Wilson 95 % interval. Ours: bins '
+            f'with p > tau = {tau}, the smallest |angle| (docs/DESIGN.md rule); no decodable bin '
+            'counts as a failure. Random: a uniform angle in [-45, 45] deg snapped to the nearest '
+            'bin. '
             '"Any feasible" is the share of samples where at least one bin is feasible (the '
             'ceiling of CSR).',
             markdown_table(

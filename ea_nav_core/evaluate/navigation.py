@@ -1,31 +1,30 @@
-"""Experiments 3-5 in closed loop: navigation (Table 4), embodiment awareness (Fig. 8 /
-Table 5) and the SR half of the pretraining ablation (Fig. 7(b)).
+"""Closed-loop building blocks: held-out world selection, per-cell summaries.
 
-World seeds are held out (``EvalConfig.world_seed0`` onwards); a seed on which the privileged
-expert finds no path for the body is skipped for every method alike, so all methods face the
-same episodes.
+World seeds are held out (``EvalConfig.world_seed0`` onwards, training seeds skipped); a seed on
+which the privileged expert finds no path for the body is skipped for every method alike, so
+all methods face the same episodes (``select_worlds``; ``episode_worlds`` is the serial form
+``ea-nav calibrate`` uses). ``rate_summary``: counts, rates with Wilson intervals, tick counts.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
 from ea_nav_core.embodiment import RobotProfile
-from ea_nav_core.evaluate.closed_loop import EpisodeOutcome, camera_mount, run_episode
-from ea_nav_core.evaluate.controllers import (
-    ExpertController,
-    PolicyController,
-    ReactiveController,
-    path_length_m,
-)
-from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
+from ea_nav_core.evaluate.closed_loop import EpisodeOutcome
+from ea_nav_core.evaluate.controllers import path_length_m
 from ea_nav_core.sim.expert import Expert
 from ea_nav_core.sim.worlds import World, make_world
 
-__all__ = ['episode_worlds', 'nav_summary', 'run_methods', 'expected_route']
+__all__ = [
+    'episode_worlds',
+    'nav_summary',
+    'rate_summary',
+    'expected_route',
+    'select_worlds',
+]
 
 
 def episode_worlds(
@@ -67,50 +66,80 @@ def nav_summary(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
     )
 
 
-def make_controller(
-    method: str, profile: RobotProfile, world: World, policies: dict, image_size: int
-):
-    if method == 'expert':
-        return ExpertController(world, profile)
-    if method == 'reactive':
-        K = intrinsics_matrix(CameraConfig(width=image_size, height=image_size))
-        return ReactiveController(profile, K, camera_mount(profile))
-    policy, use_correction = policies[method]
-    return PolicyController(policy, profile, use_correction, method)
+def rate_summary(outcomes: list[EpisodeOutcome], z: float = 1.96) -> dict:
+    """Counts, rates and Wilson intervals of a cell's episodes, plus SPL and tick counts.
+
+    ``n``; ``success`` / ``collided`` / ``timeout`` counts; ``SR`` / ``CR`` / ``TO`` fractions
+    with ``SR_ci`` / ``CR_ci`` / ``TO_ci`` (lo, hi) Wilson intervals (z = 1.96: 95 %); ``SPL``;
+    ``corrections`` (ticks the correction rotated the plan), ``stops`` (stop-turn ticks),
+    ``risky_ticks`` (ticks with a risky raw plan) and ``ticks``, summed over the episodes.
+    """
+    from ea_nav_core.metrics import wilson_interval
+
+    n = len(outcomes)
+    out: dict = {'n': n}
+    for key, rate, flag in (
+        ('success', 'SR', 'success'),
+        ('collided', 'CR', 'collided'),
+        ('timeout', 'TO', 'timeout'),
+    ):
+        k = sum(bool(getattr(o, flag)) for o in outcomes)
+        out[key] = k
+        out[rate] = k / n if n else math.nan
+        out[f'{rate}_ci'] = wilson_interval(k, n, z)
+    out['SPL'] = nav_summary(outcomes)['SPL'] if n else math.nan
+    for key in ('corrections', 'stops', 'risky_ticks'):
+        out[key] = int(sum(getattr(o, key) for o in outcomes))
+    out['ticks'] = int(sum(o.steps for o in outcomes))
+    return out
 
 
-def run_methods(
-    methods: list[str],
+def select_worlds(
+    pool,
     kind: str,
-    profile: RobotProfile,
-    body_name: str,
-    worlds: list[tuple[World, float]],
-    policies: dict,
-    image_size: int,
-    progress: Callable[[str], None] | None = None,
-    max_steps: int = 0,
-) -> list[EpisodeOutcome]:
-    outcomes = []
-    for method in methods:
-        for world, shortest in worlds:
-            ctrl = make_controller(method, profile, world, policies, image_size)
-            outcomes.append(
-                run_episode(
-                    world,
-                    profile,
-                    ctrl,
-                    method,
-                    body_name,
-                    image_size=image_size,
-                    shortest_m=shortest,
-                    seed=world.seed,
-                    max_steps=max_steps or None,
-                )
-            )
-        if progress is not None:
-            s = nav_summary([o for o in outcomes if o.method == method])
-            progress(f'{kind} {body_name} {method}: SR {s["SR"]:.2f} CR {s["CR"]:.2f}')
-    return outcomes
+    robot: str,
+    n: int,
+    seed0: int,
+    exclude: set[int] | frozenset = frozenset(),
+    sizes: tuple[str, ...] = ('',),
+    need_route: bool = False,
+) -> tuple[list[tuple[int, dict]], dict]:
+    """The first ``n`` seeds from ``seed0`` up whose world has an expert path for every size.
+
+    ``pool``: a ``parallel.WorkerPool`` (plans run there). Seeds in ``exclude`` (training
+    worlds) are skipped and counted; so are worlds where the expert finds no path for some
+    size, or (``need_route``) a path through none of the world's route regions. Returns
+    ([(seed, {size: (expected route, expert path length m)})], counts); the choice depends on
+    the seeds only, not on ``pool.workers``.
+    """
+    from ea_nav_core.evaluate.parallel import PlanJob, plan_job
+
+    chosen: list[tuple[int, dict]] = []
+    seed, last = seed0, seed0 + 50 * n + 100
+    while len(chosen) < n:
+        batch: list[int] = []
+        want = max(n - len(chosen), pool.workers)
+        while len(batch) < want and seed <= last:
+            if seed not in exclude:
+                batch.append(seed)
+            seed += 1
+        if not batch:
+            raise RuntimeError(f'no path for {robot} {sizes} in {kind} worlds from seed {seed0}')
+        plans = pool.map(plan_job, [PlanJob(kind, s, robot, tuple(sizes)) for s in batch])
+        for s, plan in zip(batch, plans, strict=True):
+            ok = all(v is not None for v in plan.values())
+            if ok and need_route:
+                ok = all(v[0] is not None for v in plan.values())
+            if ok and len(chosen) < n:
+                chosen.append((s, plan))
+    end = chosen[-1][0] if chosen else seed0 - 1
+    in_range = range(seed0, end + 1)
+    n_training = sum(1 for s in in_range if s in exclude)
+    counts = {
+        'skipped_training': n_training,
+        'skipped_no_path': len(in_range) - n_training - len(chosen),
+    }
+    return chosen, counts
 
 
 def expected_route(world: World, profile: RobotProfile) -> str | None:

@@ -2,7 +2,11 @@
 on held-out episodes, five body sizes.
 
 Test samples, as the paper's i2Nav protocol: every ``test_frame_stride``-th frame of each
-held-out episode is labelled by the Risk Trajectory Augmentation once per body size
+held-out episode is labelled once per body size, either from the simulator's exact geometry
+(``labels='exact'``: the boxes of the episode, ``train.exact_labels``; what ``ea-nav eval``
+scores against) or by the Risk Trajectory Augmentation's depth fusion (``labels='depth'``,
+``train.risk_build``; the default of this function, which ``ea-nav calibrate`` uses), once per
+body size
 (``sim.catalogue.square_sizes``: S, S+, M, M+, L square footprints), giving the recorded plan
 and up to 4 colliding risk trajectories with their distance and feasible-bin labels for that
 size. The model reads the frame's RGB history, depth, goal and the size's embodiment vector,
@@ -46,14 +50,49 @@ def build_test_set(
     frame_stride: int,
     seed: int,
     max_risk: int = 4,
+    labels: str = 'depth',
+    progress: bool = False,
 ) -> TestSet:
+    """Labelled test samples of ``records`` for every size of ``sizes`` (name -> profile).
+
+    ``labels``: ``'depth'`` (depth fusion, ``risk_build.frame_labels``) or ``'exact'`` (the
+    simulator's boxes, ``exact_labels.exact_frame_labels``; records without ``obstacles``
+    raise ``ValueError``). The label seed of a (record i, frame t, size s_i) is
+    ``[seed, i, t, s_i]`` for both."""
+    from tqdm import tqdm
+
+    from ea_nav_core.train.exact_labels import (
+        box_outline_points,
+        exact_frame_labels,
+        relevant_box_rows,
+    )
+
+    if labels not in ('depth', 'exact'):
+        raise ValueError(f"labels must be 'depth' or 'exact', got {labels!r}")
+    if labels == 'exact':
+        missing = [r.source for r in records if r.obstacles is None]
+        if missing:
+            raise ValueError(
+                f'exact test labels need simulator episodes with obstacles; {len(missing)} '
+                f'have none (e.g. {missing[0]!r}): regenerate them, or use depth labels'
+            )
     rows: dict[str, list] = {k: [] for k in ('size', 'frame', 'emb', 'traj', 'dist', 'feas', 'gt')}
-    for i, rec in enumerate(records):
+    for i, rec in enumerate(
+        tqdm(records, desc=f'test labels ({labels})', unit='episode', disable=not progress)
+    ):
+        outlines: dict[tuple, np.ndarray] = {}
         for t in range(0, rec.length - 1, frame_stride):
             for s_i, (name, prof) in enumerate(sizes.items()):
-                res = frame_labels(
-                    rec, t, timing, [seed, i, t, s_i], max_risk, embodiment=prof.embodiment
-                )
+                e = prof.embodiment
+                if labels == 'exact':
+                    key = (e.height, e.max_traversable_height)  # what decides the boxes
+                    if key not in outlines:
+                        outlines[key] = box_outline_points(relevant_box_rows(rec.obstacles, e))
+                    res = exact_frame_labels(
+                        rec, t, timing, [seed, i, t, s_i], max_risk, outlines[key], embodiment=e
+                    )
+                else:
+                    res = frame_labels(rec, t, timing, [seed, i, t, s_i], max_risk, embodiment=e)
                 if res is None:
                     continue
                 for lab, gt in [(res.original, True)] + [(r, False) for r in res.risk_samples]:
@@ -109,3 +148,62 @@ def predict_test_set(
             dists.append(d.float().numpy())
             probs.append(p.float().numpy())
     return np.concatenate(dists), np.concatenate(probs)
+
+
+def predict_test_set_shared(
+    model,
+    records: list[EpisodeRecord],
+    timing: SampleTiming,
+    test: TestSet,
+    batch_size: int = 64,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``predict_test_set``, with each source frame encoded once and each (frame, size)
+    context computed once.
+
+    A frame carries about ten samples (five sizes x the recorded plan and its risk
+    trajectories); the frame encoders' output is shared by all of them and the context (which
+    also reads the goal and the embodiment) by those of one size; only the heads run per
+    sample. Same numbers as ``predict_test_set`` up to float rounding of the batching.
+    """
+    model.eval()
+    keys = [tuple(f) for f in test.frame.tolist()]
+    frames = list(dict.fromkeys(keys))
+    frame_of = {k: i for i, k in enumerate(frames)}
+    order = np.array([frame_of[k] for k in keys], np.int64)
+    dists = np.zeros((len(test), test.traj.shape[1]), np.float32)
+    probs = np.zeros((len(test), test.feasible.shape[1]), np.float32)
+    rng = np.random.default_rng(0)
+    frame_batch = max(1, batch_size // 4)
+    with torch.inference_mode():
+        for f0 in range(0, len(frames), frame_batch):
+            chunk = frames[f0 : f0 + frame_batch]
+            samples = [
+                build_sample(records[i], int(t), timing, rng, hindsight_prob=0.0) for i, t in chunk
+            ]
+            rgb = torch.from_numpy(np.stack([s['rgb'] for s in samples]))
+            depth = torch.from_numpy(np.stack([s['depth'] for s in samples]))
+            goal = torch.from_numpy(np.stack([s['goal'] for s in samples]))
+            rgb_feats, depth_tok = model.encode_frames(rgb), model.encode_depth(depth)
+            idx = np.flatnonzero((order >= f0) & (order < f0 + len(chunk)))
+            groups = list(dict.fromkeys((int(order[j]), test.size[j]) for j in idx))
+            group_of = {g: n for n, g in enumerate(groups)}
+            first = [next(j for j in idx if (order[j], test.size[j]) == g) for g in groups]
+            local = torch.from_numpy(np.array([g[0] - f0 for g in groups], np.int64))
+            context, _ = model.encode_context(
+                rgb_feats[local],
+                depth_tok[local],
+                goal[local],
+                torch.from_numpy(test.embodiment[first]),
+            )
+            for s0 in range(0, len(idx), batch_size):
+                j = idx[s0 : s0 + batch_size]
+                g = torch.from_numpy(
+                    np.array([group_of[(int(order[x]), test.size[x])] for x in j], np.int64)
+                )
+                emb = torch.from_numpy(test.embodiment[j])
+                traj = torch.from_numpy(test.traj[j])
+                d, z = model.predict_distances(context[g], traj, emb)
+                p = torch.sigmoid(model.predict_feasibility_logits(context[g], z, traj))
+                dists[j] = d.float().numpy()
+                probs[j] = p.float().numpy()
+    return dists, probs

@@ -1,7 +1,7 @@
 """A depth-only reactive baseline (no learning, no map): steer to the goal, shy away from depth.
 
 Each tick the current depth image is back-projected to the base frame with the camera mount;
-points whose height lies in (P_max, H] of the body are obstacles (the same rule as DESIGN's
+points whose height lies in (P_max, H] of the body are obstacles (the same rule as docs/DESIGN.md's
 ``obstacle_points``). Among a fan of candidate headings (-60..60 degrees) it picks the one that
 minimises the angle to the goal plus a penalty for candidates whose straight corridor (body
 width + margin) reaches an obstacle within the look-ahead, and drives at a speed that shrinks
@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from ea_nav_core.embodiment import RobotProfile
+from ea_nav_core.frames import wrap_angle
 from ea_nav_core.pointcloud import CameraMount, camera_to_base, depth_to_points
 
 __all__ = ['ReactiveController']
@@ -74,7 +75,7 @@ class ReactiveController:
             free = self.free_distance(obst, h)
             reach = min(goal_dist, self.lookahead_m)
             blocked = max(0.0, reach - free)
-            cost = abs(_wrap(h - goal_heading)) + 4.0 * blocked / self.lookahead_m
+            cost = abs(wrap_angle(h - goal_heading)) + 4.0 * blocked / self.lookahead_m
             if free < self.stop_m:
                 cost += 10.0
             if cost < best_cost:
@@ -87,7 +88,3 @@ class ReactiveController:
         if best_free < self.stop_m:
             v = 0.0
         return float(v), w
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

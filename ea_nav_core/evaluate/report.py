@@ -5,7 +5,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ['markdown_table', 'fmt_pct', 'fmt', 'write_markdown', 'pyplot']
+__all__ = [
+    'markdown_table',
+    'fmt_pct',
+    'fmt',
+    'fmt_rate',
+    'fmt_ci',
+    'fmt_diff',
+    'write_markdown',
+    'pyplot',
+]
 
 
 def pyplot():
@@ -22,6 +31,28 @@ def fmt_pct(x: float | None, digits: int = 1) -> str:
     if x is None or x != x:
         return '--'
     return f'{100.0 * x:.{digits}f}'
+
+
+def fmt_ci(ci, digits: int = 1) -> str:
+    """A (lo, hi) interval of fractions as '[lo, hi]' in percent."""
+    lo, hi = ci
+    return f'[{fmt_pct(lo, digits)}, {fmt_pct(hi, digits)}]'
+
+
+def fmt_rate(k: int, n: int, digits: int = 1) -> str:
+    """k / n as 'rate [lo, hi]' in percent with the Wilson 95 % interval; '--' when n is 0."""
+    from ea_nav_core.metrics import wilson_interval
+
+    if not n:
+        return '--'
+    return f'{fmt_pct(k / n, digits)} {fmt_ci(wilson_interval(k, n), digits)}'
+
+
+def fmt_diff(d: float, lo: float, hi: float, digits: int = 1) -> str:
+    """A difference of rates (fractions) as '+d [lo, hi]' in percentage points."""
+    if d != d:
+        return '--'
+    return f'{100 * d:+.{digits}f} [{100 * lo:+.{digits}f}, {100 * hi:+.{digits}f}]'
 
 
 def fmt(x: float | None, digits: int = 3) -> str:

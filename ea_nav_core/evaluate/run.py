@@ -1,4 +1,9 @@
-"""``ea-nav eval``: the five experiments, one command, Markdown + PNG under ``cfg.out``."""
+"""``ea-nav eval``: the five experiments, one command, Markdown + PNG under ``cfg.out``.
+
+Offline experiments (Tables 2-3) run in this process with ``cfg.threads`` torch threads; the
+closed-loop ones (Table 4, Table 5 / Fig. 8, the SR of Fig. 7(b)) in ``cfg.workers`` worker
+processes (``parallel.WorkerPool``), with results identical to a serial run.
+"""
 
 from __future__ import annotations
 
@@ -46,6 +51,7 @@ def held_out_records(cfg: EvalConfig, exclude: set[int]):
             categories=ROBOT_CATEGORIES,
             seed=cfg.test_seed,
             image_size=cfg.image_size,
+            workers=cfg.workers,
             progress=False,
         )
     records, counts = load_sim_episodes([folder])
@@ -61,23 +67,41 @@ def _load(path: str):
 
 def _tau(cfg: EvalConfig, path: str) -> float:
     """tau for a checkpoint: the flag, else its calibrated metadata, else the default."""
-    from ea_nav_core.model.checkpoint import read_metadata
-    from ea_nav_core.policy import CORRECTION_THRESHOLD_KEY, DEFAULT_CORRECTION_THRESHOLD
+    from ea_nav_core.policy import resolve_correction_threshold
 
-    if cfg.correction_threshold is not None:
-        return float(cfg.correction_threshold)
-    value = read_metadata(path).get(CORRECTION_THRESHOLD_KEY) if path else None
-    return DEFAULT_CORRECTION_THRESHOLD if value is None else float(value)
+    return resolve_correction_threshold(path or None, cfg.correction_threshold)
 
 
-def _policy(model, tau: float):
-    from ea_nav_core.policy import Policy
+def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float) -> dict:
+    """The learned methods of the closed loop as ``parallel.PolicySpec`` (by method key)."""
+    from ea_nav_core.evaluate.parallel import PolicySpec
+    from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD
 
-    return Policy(model, correction_threshold=tau)
+    specs = {
+        'ours_corr': PolicySpec(ours_path, tau_ours, True, 'full'),
+        'ours_stoponly': PolicySpec(ours_path, tau_ours, True, 'stop_only'),
+        'ours_nocorr': PolicySpec(ours_path, tau_ours, False, 'full'),
+    }
+    if cfg.no_token_checkpoint:
+        specs['ours_notoken'] = PolicySpec(cfg.no_token_checkpoint, tau_no_token, True, 'full')
+    if 'pretrain' in cfg.experiments:
+        for i, run in enumerate(cfg.pretrain_runs):
+            path = str(Path(run) / 'model.safetensors')
+            specs[f'stage1_{i}'] = PolicySpec(path, DEFAULT_CORRECTION_THRESHOLD, False, 'full')
+    return specs
+
+
+def _methods(wanted: list[str], specs: dict, what: str) -> list[str]:
+    out = [m for m in wanted if m in specs or m in ('expert', 'reactive')]
+    missing = [m for m in wanted if m not in out]
+    if missing:
+        _log(f'{what}: {missing} left out (no checkpoint given: --no-token-checkpoint)')
+    return out
 
 
 def run_evaluation(cfg: EvalConfig) -> list[Path]:
     from ea_nav_core.checkpoints import default_checkpoint_path
+    from ea_nav_core.evaluate.parallel import WorkerPool
     from ea_nav_core.train.loop import model_timing
 
     torch.set_num_threads(cfg.threads)
@@ -90,75 +114,100 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
     tau_ours = _tau(cfg, ours_path)
     tau_no_token = _tau(cfg, cfg.no_token_checkpoint)
     cfg = dataclasses.replace(cfg, correction_threshold=tau_ours)  # Table 3 uses ours
-    no_aug = _load(cfg.no_aug_checkpoint)
-    no_token = _load(cfg.no_token_checkpoint)
     written: list[Path] = []
     facts: dict = {
-        'checkpoint': cfg.checkpoint or str(default_checkpoint_path()),
+        'checkpoint': ours_path,
         'training_world_seeds_excluded': len(exclude),
         'correction_threshold': tau_ours,
         'correction_threshold_no_token': tau_no_token,
+        'test_labels': cfg.test_labels,
+        'workers': cfg.workers,
     }
     timing = model_timing(ours.cfg, 0.1)
     exps = set(cfg.experiments)
     records = None
-    if exps & {'perception', 'correction', 'pretrain'}:
+    if exps & {'perception', 'correction'} or ('pretrain' in exps and cfg.pretrain_runs):
         records, counts = held_out_records(cfg, exclude)
         facts['held_out'] = counts
     if exps & {'perception', 'correction'}:
         from ea_nav_core.evaluate.experiments_offline import correction_table, perception_table
-        from ea_nav_core.evaluate.offline import build_test_set, predict_test_set
+        from ea_nav_core.evaluate.offline import build_test_set
+        from ea_nav_core.evaluate.offline import predict_test_set_shared as predict_test_set
         from ea_nav_core.sim.catalogue import square_sizes
 
         t0 = time.perf_counter()
         test = build_test_set(
-            records, timing, square_sizes(cfg.size_base), cfg.test_frame_stride, cfg.seed
+            records,
+            timing,
+            square_sizes(cfg.size_base),
+            cfg.test_frame_stride,
+            cfg.seed,
+            labels=cfg.test_labels,
+            progress=cfg.progress,
         )
         n_frames = len({tuple(f) for f in test.frame.tolist()})
         _log(
-            f'test set: {len(test)} samples from {n_frames} frames '
+            f'test set ({cfg.test_labels} labels): {len(test)} samples from {n_frames} frames '
             f'({time.perf_counter() - t0:.0f} s)'
         )
+        no_aug = _load(cfg.no_aug_checkpoint)
         pred, p_corr = predict_test_set(ours, records, timing, test)
         pred_no = predict_test_set(no_aug, records, timing, test)[0] if no_aug else None
         if 'perception' in exps:
             md, res = perception_table(
-                cfg, test, pred, pred_no, n_frames, len(records), ours.cfg.max_distance_m
+                cfg,
+                test,
+                pred,
+                pred_no,
+                n_frames,
+                len(records),
+                ours.cfg.max_distance_m,
+                labels=cfg.test_labels,
             )
             written.append(md)
             facts['perception'] = res['aug']
             facts['perception_noaug'] = res['noaug']
         if 'correction' in exps:
-            md, res = correction_table(cfg, test, p_corr)
+            md, res = correction_table(cfg, test, p_corr, labels=cfg.test_labels)
             written.append(md)
             facts['correction'] = {
-                k: {'ours': v['ours'], 'random': v['random'], 'n': v['n']} for k, v in res.items()
+                k: {
+                    'ours': v['ours'],
+                    'random': v['random'],
+                    'n': v['n'],
+                    'any_feasible': v['any_feasible'],
+                }
+                for k, v in res.items()
             }
-    policies = {
-        'ours_corr': (_policy(ours, tau_ours), True),
-        'ours_nocorr': (_policy(ours, tau_ours), False),
-    }
-    if no_token is not None:
-        policies['ours_notoken'] = (_policy(no_token, tau_no_token), True)
-    if 'navigation' in exps:
-        from ea_nav_core.evaluate.experiments_closed_loop import navigation_experiment
+    specs = _specs(cfg, ours_path, tau_ours, tau_no_token)
+    with WorkerPool(specs, cfg.workers, cfg.progress) as pool:
+        if 'navigation' in exps:
+            from ea_nav_core.evaluate.experiments_closed_loop import navigation_experiment
 
-        md, res = navigation_experiment(cfg, policies, exclude, _log)
-        written.append(md)
-        facts['navigation'] = res
-    if 'embodiment' in exps:
-        from ea_nav_core.evaluate.experiments_closed_loop import embodiment_experiment
+            t0 = time.perf_counter()
+            methods = _methods(cfg.nav_methods, specs, 'navigation')
+            md, res = navigation_experiment(cfg, pool, methods, exclude, _log)
+            written.append(md)
+            facts['navigation'] = res
+            _log(f'navigation: {time.perf_counter() - t0:.0f} s')
+        if 'embodiment' in exps:
+            from ea_nav_core.evaluate.experiments_closed_loop import embodiment_experiment
 
-        md, res = embodiment_experiment(cfg, policies, exclude, _log)
-        written.append(md)
-        facts['embodiment'] = {
-            '/'.join(k): {
-                kk: vv for kk, vv in v.items() if kk in ('SR', 'CR', 'SPL', 'route_match')
+            t0 = time.perf_counter()
+            methods = _methods(cfg.embodiment_methods, specs, 'embodiment')
+            md, res = embodiment_experiment(cfg, pool, methods, exclude, _log)
+            written.append(md)
+            facts['embodiment'] = {
+                'overall': res['overall'],
+                'worlds': res['worlds'],
+                'cells': {
+                    k: {kk: vv for kk, vv in v.items() if kk not in ('taken', 'expected')}
+                    for k, v in res['cells'].items()
+                },
             }
-            for k, v in res.items()
-        }
-    if 'pretrain' in exps and cfg.pretrain_runs:
-        written.append(_pretrain(cfg, records, timing, exclude, facts))
+            _log(f'embodiment: {time.perf_counter() - t0:.0f} s')
+        if 'pretrain' in exps and cfg.pretrain_runs:
+            written.append(_pretrain(cfg, pool, records, timing, exclude, facts))
     facts['wall_s'] = time.perf_counter() - t_start
     # experiments may run as separate invocations into one folder: merge, do not overwrite
     summary_path = out / 'summary.json'
@@ -192,17 +241,16 @@ def _jsonable(x):
     return str(x)
 
 
-def _pretrain(cfg: EvalConfig, records, timing, exclude, facts) -> Path:
+def _pretrain(cfg: EvalConfig, pool, records, timing, exclude, facts) -> Path:
     """Held-out BC loss and closed-loop SR (no correction) of the stage-1 checkpoints."""
-    from ea_nav_core.embodiment import robot_profile
-    from ea_nav_core.evaluate.experiments_closed_loop import pretrain_experiment
-    from ea_nav_core.evaluate.navigation import episode_worlds, nav_summary, run_methods
-    from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD
+    from ea_nav_core.evaluate.experiments_closed_loop import (
+        pretrain_closed_loop,
+        pretrain_experiment,
+    )
     from ea_nav_core.train.training_set import TrainingSet
 
-    val_loss, sr = {}, {}
+    val_loss = {}
     data = TrainingSet(records, timing, hindsight_prob=0.0)
-    profile = robot_profile(cfg.robot)
     for run in cfg.pretrain_runs:
         model = _load(str(Path(run) / 'model.safetensors'))
         model.eval()
@@ -212,26 +260,7 @@ def _pretrain(cfg: EvalConfig, records, timing, exclude, facts) -> Path:
                 batch = data.batch(step, 64, cfg.seed + 17)
                 losses.append(float(model(batch, stage='pretrain')[0]))
         val_loss[run] = float(np.mean(losses))
-        sr[run] = {}
-        for k_i, kind in enumerate(('easy', 'hard')):
-            worlds = episode_worlds(
-                kind,
-                profile,
-                cfg.ablation_episodes,
-                cfg.world_seed0 + 200_000 + 10_000 * k_i,
-                exclude,
-            )
-            outs = run_methods(
-                ['stage1'],
-                kind,
-                profile,
-                cfg.robot,
-                worlds,
-                {'stage1': (_policy(model, DEFAULT_CORRECTION_THRESHOLD), False)},
-                cfg.image_size,
-                _log,
-                cfg.max_steps,
-            )
-            sr[run][kind] = nav_summary(outs)
+    methods = {f'stage1_{i}': run for i, run in enumerate(cfg.pretrain_runs)}
+    sr = pretrain_closed_loop(cfg, pool, methods, exclude, _log)
     facts['pretrain'] = {'val_loss': val_loss, 'sr': sr}
     return pretrain_experiment(cfg, cfg.pretrain_runs, val_loss, sr)

@@ -59,7 +59,6 @@ class EANavConfig:
     # --- risk and correction -------------------------------------------------------------------
     num_bins: int = NUM_CORRECTION_BINS
     risk_threshold_m: float = 0.5  # delta_s
-    correction_threshold: float = 0.5  # tau
     # --- normalisation constants (copied into buffers; they travel with the weights) -----------
     rgb_mean: tuple[float, float, float] = (0.485, 0.456, 0.406)  # ImageNet, DINOv3 and timm
     rgb_std: tuple[float, float, float] = (0.229, 0.224, 0.225)
@@ -74,6 +73,11 @@ class EANavConfig:
     max_distance_m: float = 3.0  # distance targets are clipped here (far is far)
     # --- loss weights ------------------------------------------------------------------------
     action_loss_weight: float = 1.0
+    # weights of the normalised (dx, dy, dyaw) terms of the BC loss. With equal weights turning
+    # is ~2 % of the loss on robot data (mean square of the normalised dyaw target 0.011 vs
+    # 0.505 for dx), and a policy trained so barely turns; the shipped recipe weights dy and
+    # dyaw up (see the model card).
+    action_dim_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     distance_loss_weight: float = 1.0
     correction_loss_weight: float = 0.5
     distance_huber_beta_m: float = 0.1
@@ -128,7 +132,6 @@ class EANavConfig:
             'correction_loss_weight',
             'dropout',
             'risk_threshold_m',
-            'correction_threshold',
         ):
             value = getattr(self, name)
             need(
@@ -165,6 +168,7 @@ class EANavConfig:
                 'must be a multiple of 8 for the tiny conv encoders',
             )
         for name, n in (
+            ('action_dim_weights', 3),
             ('rgb_mean', 3),
             ('rgb_std', 3),
             ('embodiment_mean', 4),
@@ -179,6 +183,7 @@ class EANavConfig:
             object.__setattr__(self, name, value)
         need(all(v > 0 for v in self.rgb_std), 'rgb_std', 'must be > 0')
         need(all(v > 0 for v in self.embodiment_scale), 'embodiment_scale', 'must be > 0')
+        need(all(v >= 0 for v in self.action_dim_weights), 'action_dim_weights', 'must be >= 0')
         for name in ('rgb_weights_path', 'depth_weights_path'):
             value = getattr(self, name)
             need(
@@ -241,11 +246,20 @@ class EANavConfig:
         data = json.loads(text)
         if not isinstance(data, dict):
             raise ValueError('EANavConfig JSON must be an object')
+        # tau is not architecture: it lives in the checkpoint metadata (``correction_threshold``,
+        # ``policy.resolve_correction_threshold``); older configs also carried an unused copy
+        data.pop('correction_threshold', None)
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f'EANavConfig JSON has unknown fields {unknown}')
-        for name in ('rgb_mean', 'rgb_std', 'embodiment_mean', 'embodiment_scale'):
+        for name in (
+            'rgb_mean',
+            'rgb_std',
+            'embodiment_mean',
+            'embodiment_scale',
+            'action_dim_weights',
+        ):
             if name in data:
                 data[name] = tuple(data[name])
         return cls(**data)

@@ -161,23 +161,25 @@ class EANav(nn.Module):
         if missing:
             raise KeyError(f'training batch is missing {missing} for stage {stage!r}')
         cfg = self.cfg
+        rgb_feats = self.encode_frames(batch['rgb'])
+        depth_tokens = self.encode_depth(batch['depth'])
         context, action_tokens = self.encode_context(
-            self.encode_frames(batch['rgb']),
-            self.encode_depth(batch['depth']),
-            batch['goal'],
-            batch['embodiment'],
+            rgb_feats, depth_tokens, batch['goal'], batch['embodiment']
         )
         deltas_n, actions, waypoints = self.predict_actions(action_tokens)
         target_actions = batch['actions'].float()
         target_n = self.normaliser.deltas_in(
             kinematics.actions_to_deltas(target_actions, cfg.horizon_dt_s)
         )
-        loss_action = losses.action_loss(deltas_n, target_n)
+        loss_action = losses.action_loss(deltas_n, target_n, cfg.action_dim_weights)
         loss = cfg.action_loss_weight * loss_action
         with torch.no_grad():
             target_wp = kinematics.actions_to_waypoints(target_actions, cfg.horizon_dt_s)
             ade = (waypoints - target_wp).norm(dim=-1).mean()
         logs = {'loss_action': float(loss_action.detach()), 'waypoint_ade_m': float(ade)}
+        with torch.no_grad():  # a blind model (constant image tokens) shows as ~0 here
+            logs['rgb_feature_std'] = float(rgb_feats.float().std(0).mean())
+            logs['depth_token_std'] = float(depth_tokens.float().std(0).mean())
         if stage == 'finetune':
             shared = context if cfg.sub_grad else context.detach()
             dist, z_dist = self.predict_distances(shared, batch['traj'], batch['embodiment'])

@@ -14,9 +14,16 @@ def masked_mean(per_sample: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (per_sample * mask).sum() / mask.sum().clamp(min=1.0)
 
 
-def action_loss(pred_deltas_n: torch.Tensor, target_deltas_n: torch.Tensor) -> torch.Tensor:
-    """BC: mean squared error over (B, H, 3) normalised (dx, dy, dyaw)."""
-    return F.mse_loss(pred_deltas_n, target_deltas_n)
+def action_loss(
+    pred_deltas_n: torch.Tensor, target_deltas_n: torch.Tensor, dim_weights=None
+) -> torch.Tensor:
+    """BC: mean squared error over (B, H, 3) normalised (dx, dy, dyaw), each of the three
+    terms multiplied by ``dim_weights`` (3,) when given (mean over B and H, sum over the three
+    divided by 3, so weights of 1 give the plain MSE)."""
+    if dim_weights is None:
+        return F.mse_loss(pred_deltas_n, target_deltas_n)
+    w = torch.as_tensor(dim_weights, dtype=pred_deltas_n.dtype, device=pred_deltas_n.device)
+    return ((pred_deltas_n - target_deltas_n) ** 2 * w).mean()
 
 
 def distance_loss(

@@ -12,24 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ea_nav_core.embodiment import RobotProfile
+from ea_nav_core.frames import wrap_angle
 
-__all__ = ['UnicycleState', 'limit_command', 'integrate_unicycle', 'OdometryDrift', 'Odometry']
-
-
-@dataclass(frozen=True)
-class UnicycleState:
-    x: float = 0.0  # m, world
-    y: float = 0.0  # m, world
-    yaw: float = 0.0  # rad, world
-    v: float = 0.0  # m/s, base x
-    w: float = 0.0  # rad/s, base z
-
-    def pose(self) -> np.ndarray:
-        return np.array([self.x, self.y, self.yaw])
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+__all__ = ['limit_command', 'integrate_unicycle', 'OdometryDrift', 'Odometry']
 
 
 def limit_command(
@@ -60,7 +45,7 @@ def integrate_unicycle(x: float, y: float, yaw: float, v: float, w: float, dt_s:
     return (
         x + r * (math.sin(yaw_new) - math.sin(yaw)),
         y - r * (math.cos(yaw_new) - math.cos(yaw)),
-        _wrap(yaw_new),
+        wrap_angle(yaw_new),
     )
 
 

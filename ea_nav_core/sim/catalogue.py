@@ -30,6 +30,8 @@ __all__ = [
     'Category',
     'CATEGORIES',
     'sample_body',
+    'sample_scaled_robot',
+    'SCALED_ROBOT',
     'BODY_SCALE_FACTORS',
     'SIZE_FOOTPRINTS_M',
     'body_sizes',
@@ -99,7 +101,10 @@ CATEGORIES: dict[str, Category] = {
 
 
 def sample_body(category: str, rng: np.random.Generator) -> RobotProfile:
-    """A randomised body of ``category`` (one of ``CATEGORIES``), reproducible from ``rng``."""
+    """A randomised body of ``category`` (one of ``CATEGORIES`` or ``SCALED_ROBOT``),
+    reproducible from ``rng``."""
+    if category == SCALED_ROBOT:
+        return sample_scaled_robot(rng)
     try:
         c = CATEGORIES[category]
     except KeyError:
@@ -121,6 +126,26 @@ def sample_body(category: str, rng: np.random.Generator) -> RobotProfile:
         camera_height=min(c.camera_height_m * f[2], 0.95 * height),
         camera_pitch_deg=float(rng.uniform(*c.pitch_range_deg)),
     )
+
+
+# Pseudo-category of the policy's training data: a shipped robot (``SCALED_ROBOT_BASES``) with
+# its own speeds, height, P_max and low camera, but length and width each scaled by a factor in
+# ``SCALED_ROBOT_RANGE`` (the same factor for both half of the time, independent otherwise).
+# It covers what the evaluation drives (Body, Body+ = 1.5x, Body++ = 2x of a TurtleBot 4 or a
+# Go2) and what no natural category has: wide bodies that see the world from 0.2-0.3 m.
+SCALED_ROBOT = 'scaled_robot'
+SCALED_ROBOT_BASES = ('turtlebot3_burger', 'turtlebot4', 'go2')
+SCALED_ROBOT_RANGE = (1.0, 2.2)
+
+
+def sample_scaled_robot(rng: np.random.Generator) -> RobotProfile:
+    """A ``SCALED_ROBOT`` body (see there), reproducible from ``rng``."""
+    base = sample_body(SCALED_ROBOT_BASES[int(rng.integers(len(SCALED_ROBOT_BASES)))], rng)
+    e = base.embodiment
+    f_len = float(rng.uniform(*SCALED_ROBOT_RANGE))
+    f_wid = f_len if rng.random() < 0.5 else float(rng.uniform(*SCALED_ROBOT_RANGE))
+    body = Embodiment(e.length * f_len, e.width * f_wid, e.height, e.max_traversable_height)
+    return _with_body(base, SCALED_ROBOT, body)
 
 
 BODY_SCALE_FACTORS = {'Body': 1.0, 'Body+': 1.5, 'Body++': 2.0}

@@ -27,6 +27,7 @@ killed run leaves no torn file). Keys (T recorded steps, S = image_size, M boxes
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -39,7 +40,7 @@ from tqdm import tqdm
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.sim.body import OdometryDrift
 from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
-from ea_nav_core.sim.catalogue import CATEGORIES, sample_body
+from ea_nav_core.sim.catalogue import CATEGORIES, SCALED_ROBOT, sample_body
 from ea_nav_core.sim.expert import Expert
 from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
 from ea_nav_core.sim.worlds import WORLD_KINDS, World, make_world, route_taken
@@ -57,10 +58,18 @@ class EpisodeSpec:
     kind: str
     world_seed: int
     body: RobotProfile
+    start_yaw_rad: float | None = None  # None: the world's own start heading
 
 
-def episode_spec(seed: int, index: int, kinds, categories, max_tries: int = 10) -> EpisodeSpec:
-    """Kind, world seed and randomised body of episode ``index``; retries worlds without a path."""
+def episode_spec(
+    seed: int, index: int, kinds, categories, max_tries: int = 10, random_heading_prob: float = 0.0
+) -> EpisodeSpec:
+    """Kind, world seed and randomised body of episode ``index``; retries worlds without a path.
+
+    With probability ``random_heading_prob`` the start heading is uniform in [-pi, pi) instead of
+    the world's (roughly towards the goal): the expert then shows turning on the spot and
+    choosing a way from any heading. 0 draws nothing extra (older data sets stay the same).
+    """
     rng = np.random.default_rng([int(seed), int(index)])
     kind = kinds[int(rng.integers(len(kinds)))]
     body = sample_body(categories[int(rng.integers(len(categories)))], rng)
@@ -70,7 +79,10 @@ def episode_spec(seed: int, index: int, kinds, categories, max_tries: int = 10) 
         if Expert(world, body).path is not None:
             break
         world_seed = int(rng.integers(2**31 - 1))
-    return EpisodeSpec(index, kind, world_seed, body)
+    start_yaw = None
+    if random_heading_prob > 0 and rng.random() < random_heading_prob:
+        start_yaw = float(rng.uniform(-math.pi, math.pi))
+    return EpisodeSpec(index, kind, world_seed, body, start_yaw)
 
 
 def rollout_expert(
@@ -132,6 +144,8 @@ def rollout_expert(
 def _write_episode(args) -> tuple[str, bool, bool]:
     path, spec, image_size, frame_every, max_steps, camera_kwargs, drift = args
     world = make_world(spec.kind, spec.world_seed)
+    if spec.start_yaw_rad is not None:
+        world = dataclasses.replace(world, start=(*world.start[:2], spec.start_yaw_rad))
     camera = CameraConfig(image_size, image_size, **camera_kwargs)
     body = spec.body
     seed = spec.world_seed
@@ -181,6 +195,7 @@ def generate_episodes(
     dropout: float = 0.0,
     drift: OdometryDrift | None = None,
     progress: bool = True,
+    random_heading_prob: float = 0.0,
 ) -> list[Path]:
     """Write episodes 0 .. n-1 to ``out_dir`` (created); returns the n paths in order.
 
@@ -193,7 +208,7 @@ def generate_episodes(
         if k not in WORLD_KINDS:
             raise ValueError(f'kinds: {k!r} is not a world kind; choose from {WORLD_KINDS}')
     for c in categories:
-        if c not in CATEGORIES:
+        if c not in CATEGORIES and c != SCALED_ROBOT:
             raise ValueError(f'categories: {c!r} is unknown; choose from {sorted(CATEGORIES)}')
     if n < 0 or image_size < 1 or frame_every < 1 or workers < 1 or max_steps < 1:
         raise ValueError(
@@ -208,7 +223,9 @@ def generate_episodes(
 
     def jobs():
         for i in todo:
-            spec = episode_spec(seed, i, kinds, categories)
+            spec = episode_spec(
+                seed, i, kinds, categories, random_heading_prob=random_heading_prob
+            )
             yield paths[i], spec, image_size, frame_every, max_steps, camera_kwargs, drift
 
     bar = tqdm(total=n, initial=n - len(todo), desc='episodes', unit='ep', disable=not progress)

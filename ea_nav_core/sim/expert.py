@@ -25,7 +25,7 @@ from ea_nav_core.sim.body import integrate_unicycle, limit_command
 from ea_nav_core.sim.footprint import distance_to_boxes, footprint_overlaps, pack_boxes
 from ea_nav_core.sim.worlds import World, relevant_obstacles
 
-__all__ = ['plan_path', 'path_headings', 'PurePursuit', 'Expert']
+__all__ = ['PathPlanner', 'plan_path', 'path_headings', 'PurePursuit', 'Expert', 'expert_plan']
 
 _NEIGHBOURS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8-neighbourhood (undirected)
 
@@ -41,55 +41,71 @@ def path_headings(path_xy: np.ndarray, window: int = 3) -> np.ndarray:
     return np.arctan2(d[:, 1], d[:, 0])
 
 
-def plan_path(
-    world: World,
-    embodiment: Embodiment,
-    start_xy,
-    goal_xy,
-    resolution_m: float = 0.05,
-    margin_m: float = 0.05,
-    footprint_margin_m: float = 0.02,
-    centring_m: float = 0.4,
-    centring_weight: float = 2.0,
-    max_replans: int = 8,
-) -> np.ndarray | None:
-    """(N, 2) world-frame path from start to goal for ``embodiment``, or None if none exists.
+class PathPlanner:
+    """Embodiment-aware grid planner of one (world, body, goal), reusable from many starts.
 
-    ``centring_m``: free cells within this distance of the blocked zone cost up to
-    (1 + ``centring_weight``) times a plain cell.
+    Dijkstra runs once from the goal, so every later ``path_from`` only follows predecessors
+    (the DAgger labeller asks for a plan from every state the policy visits). Where a path's
+    exact footprint overlaps a box, the cells there are blocked for good and the field is
+    recomputed: the blocked cells stay blocked for every later start, which only makes the
+    map more conservative (each blocked cell did hold a colliding pose).
     """
-    boxes = relevant_obstacles(world, embodiment)
-    xmin, xmax, ymin, ymax = world.bounds
-    pad = 0.25
-    nx = int(math.ceil((xmax - xmin + 2 * pad) / resolution_m))
-    ny = int(math.ceil((ymax - ymin + 2 * pad) / resolution_m))
-    xs = xmin - pad + (np.arange(nx) + 0.5) * resolution_m
-    ys = ymin - pad + (np.arange(ny) + 0.5) * resolution_m
-    gx, gy = np.meshgrid(xs, ys, indexing='ij')
-    centres = np.stack([gx.ravel(), gy.ravel()], -1)
-    dist = distance_to_boxes(boxes, centres).reshape(nx, ny)
-    radius = min(embodiment.length, embodiment.width) / 2.0 + margin_m
-    blocked = dist < radius
-    penalty = np.clip((radius + centring_m - dist) / centring_m, 0.0, 1.0)
 
-    def cell(p):
-        i = int(np.clip((p[0] - xmin + pad) / resolution_m, 0, nx - 1))
-        j = int(np.clip((p[1] - ymin + pad) / resolution_m, 0, ny - 1))
+    def __init__(
+        self,
+        world: World,
+        embodiment: Embodiment,
+        goal_xy=None,
+        resolution_m: float = 0.05,
+        margin_m: float = 0.05,
+        footprint_margin_m: float = 0.02,
+        centring_m: float = 0.4,
+        centring_weight: float = 2.0,
+        max_replans: int = 8,
+    ) -> None:
+        """``centring_m``: free cells within this distance of the blocked zone cost up to
+        (1 + ``centring_weight``) times a plain cell."""
+        self.embodiment = embodiment
+        self.goal_xy = tuple(world.goal if goal_xy is None else goal_xy)
+        self.boxes = relevant_obstacles(world, embodiment)
+        self.packed = pack_boxes(self.boxes)
+        self.resolution_m, self.max_replans = resolution_m, max_replans
+        self.footprint_margin_m, self.centring_weight = footprint_margin_m, centring_weight
+        xmin, xmax, ymin, ymax = world.bounds
+        self._pad = 0.25
+        self._origin = (xmin - self._pad, ymin - self._pad)
+        self.nx = int(math.ceil((xmax - xmin + 2 * self._pad) / resolution_m))
+        self.ny = int(math.ceil((ymax - ymin + 2 * self._pad) / resolution_m))
+        self.xs = self._origin[0] + (np.arange(self.nx) + 0.5) * resolution_m
+        self.ys = self._origin[1] + (np.arange(self.ny) + 0.5) * resolution_m
+        gx, gy = np.meshgrid(self.xs, self.ys, indexing='ij')
+        centres = np.stack([gx.ravel(), gy.ravel()], -1)
+        dist = distance_to_boxes(self.boxes, centres).reshape(self.nx, self.ny)
+        radius = min(embodiment.length, embodiment.width) / 2.0 + margin_m
+        self.blocked = dist < radius
+        self.penalty = np.clip((radius + centring_m - dist) / centring_m, 0.0, 1.0)
+        self._idx = np.arange(self.nx * self.ny).reshape(self.nx, self.ny)
+        self._goal_cell = self.cell(self.goal_xy)
+        self._field_start: tuple[int, int] | None = None
+        self._cost = self._pred = None
+
+    def cell(self, p) -> tuple[int, int]:
+        i = int(np.clip((p[0] - self._origin[0]) / self.resolution_m, 0, self.nx - 1))
+        j = int(np.clip((p[1] - self._origin[1]) / self.resolution_m, 0, self.ny - 1))
         return i, j
 
-    si, sj = cell(start_xy)
-    ti, tj = cell(goal_xy)
-    idx = np.arange(nx * ny).reshape(nx, ny)
-    for _ in range(max_replans + 1):
-        free = ~blocked
-        free[si, sj] = free[ti, tj] = True  # start and goal cells themselves are given
+    def _solve(self, start_cell: tuple[int, int]) -> None:
+        """Dijkstra from the goal over the free cells (start and goal cells always free)."""
+        nx, ny, idx = self.nx, self.ny, self._idx
+        free = ~self.blocked
+        free[start_cell] = free[self._goal_cell] = True
         rows, cols, weights = [], [], []
         for di, dj in _NEIGHBOURS:
             a = (slice(0, nx - di), slice(max(0, -dj), ny - max(0, dj)))
             b = (slice(di, nx), slice(max(0, dj), ny - max(0, -dj)))
             ok = free[a] & free[b]
-            step = resolution_m * math.hypot(di, dj)
-            w = step * (1.0 + centring_weight * 0.5 * (penalty[a] + penalty[b]))
+            step = self.resolution_m * math.hypot(di, dj)
+            w = step * (1.0 + self.centring_weight * 0.5 * (self.penalty[a] + self.penalty[b]))
             rows.append(idx[a][ok])
             cols.append(idx[b][ok])
             weights.append(w[ok])
@@ -97,29 +113,49 @@ def plan_path(
             (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
             shape=(nx * ny, nx * ny),
         ).tocsr()
-        cost, pred = dijkstra(graph, directed=False, indices=idx[ti, tj], return_predecessors=True)
-        s = idx[si, sj]
-        if not np.isfinite(cost[s]):
-            return None
-        chain = [s]
-        while chain[-1] != idx[ti, tj]:
-            chain.append(pred[chain[-1]])
-        chain = np.array(chain)
-        path = np.stack([xs[chain // ny], ys[chain % ny]], -1)
-        path[0], path[-1] = start_xy, goal_xy
-        poses = np.column_stack([path, path_headings(path)])
-        bad = footprint_overlaps(
-            boxes,
-            poses[1:-1],
-            embodiment.length + 2 * footprint_margin_m,
-            embodiment.width + 2 * footprint_margin_m,
+        self._cost, self._pred = dijkstra(
+            graph, directed=False, indices=idx[self._goal_cell], return_predecessors=True
         )
-        if not bad.any():
-            return path
-        for k in np.flatnonzero(bad) + 1:  # block cells around overlapping poses, plan again
-            i, j = chain[k] // ny, chain[k] % ny
-            blocked[max(0, i - 2) : i + 3, max(0, j - 2) : j + 3] = True
-    return None
+        self._field_start = start_cell
+
+    def path_from(self, start_xy) -> np.ndarray | None:
+        """(N, 2) world-frame path from ``start_xy`` to the goal, or None if none exists."""
+        start_cell = self.cell(start_xy)
+        ny, goal = self.ny, self._idx[self._goal_cell]
+        # the start cell is forced free: a field solved for another start may not reach it
+        if self._cost is None or (self.blocked[start_cell] and self._field_start != start_cell):
+            self._solve(start_cell)
+        for _ in range(self.max_replans + 1):
+            s = self._idx[start_cell]
+            if not np.isfinite(self._cost[s]):
+                return None
+            chain = [s]
+            while chain[-1] != goal:
+                chain.append(self._pred[chain[-1]])
+            chain = np.array(chain)
+            path = np.stack([self.xs[chain // ny], self.ys[chain % ny]], -1)
+            path[0], path[-1] = start_xy, self.goal_xy
+            poses = np.column_stack([path, path_headings(path)])
+            grow = 2 * self.footprint_margin_m
+            bad = footprint_overlaps(
+                self.packed,
+                poses[1:-1],
+                self.embodiment.length + grow,
+                self.embodiment.width + grow,
+            )
+            if not bad.any():
+                return path
+            for k in np.flatnonzero(bad) + 1:  # block cells around overlapping poses, again
+                i, j = chain[k] // ny, chain[k] % ny
+                self.blocked[max(0, i - 2) : i + 3, max(0, j - 2) : j + 3] = True
+            self._solve(start_cell)
+        return None
+
+
+def plan_path(world: World, embodiment: Embodiment, start_xy, goal_xy, **kwargs):
+    """(N, 2) world-frame path from start to goal for ``embodiment``, or None if none exists
+    (one query of a fresh :class:`PathPlanner`; ``kwargs`` are its settings)."""
+    return PathPlanner(world, embodiment, goal_xy, **kwargs).path_from(start_xy)
 
 
 class PurePursuit:
@@ -144,7 +180,10 @@ class PurePursuit:
         horizon_steps: int = 6,
         safety_margin_m: float = 0.01,
     ):
-        self.boxes = pack_boxes(list(boxes)) if boxes else None
+        if isinstance(boxes, tuple):  # already packed (``pack_boxes``)
+            self.boxes = boxes if len(boxes[0]) else None
+        else:
+            self.boxes = pack_boxes(list(boxes)) if boxes else None
         self.horizon_steps, self.safety_margin_m = horizon_steps, safety_margin_m
         self.path = np.asarray(path_xy, np.float64)
         self.limits, self.dt_s = limits, dt_s
@@ -228,10 +267,12 @@ class Expert:
         self, world: World, body: RobotProfile, start_xy=None, dt_s: float = 0.1, **plan_kwargs
     ):
         start = world.start[:2] if start_xy is None else start_xy
-        self.path = plan_path(world, body.embodiment, start, world.goal, **plan_kwargs)
-        boxes = relevant_obstacles(world, body.embodiment)
+        self.planner = PathPlanner(world, body.embodiment, world.goal, **plan_kwargs)
+        self.path = self.planner.path_from(start)
         self.tracker = (
-            None if self.path is None else PurePursuit(self.path, body, dt_s, boxes=boxes)
+            None
+            if self.path is None
+            else PurePursuit(self.path, body, dt_s, boxes=self.planner.packed)
         )
 
     def act(self, x: float, y: float, yaw: float, v: float, w: float) -> tuple[float, float]:
@@ -239,3 +280,26 @@ class Expert:
         if self.tracker is None:
             return 0.0, 0.0
         return self.tracker.command(x, y, yaw, v, w)
+
+
+def expert_plan(
+    planner: PathPlanner, body: RobotProfile, pose, v: float, w: float, steps: int, dt_s: float
+) -> tuple[np.ndarray, tuple[float, float]] | None:
+    """What the expert would do from ``pose`` (world x, y, yaw) moving at (v m/s, w rad/s):
+    a fresh plan from there, tracked for ``steps`` control steps of ``dt_s`` with the body's
+    limits. Returns ((steps, 3) world-frame poses after each step, the first (v, w) command),
+    or None when no path exists from ``pose`` (DAgger's label of a state the policy reached)."""
+    path = planner.path_from(pose[:2])
+    if path is None:
+        return None
+    tracker = PurePursuit(path, body, dt_s, boxes=planner.packed)
+    x, y, yaw = (float(a) for a in pose)
+    out = np.empty((steps, 3))
+    first = (0.0, 0.0)
+    for i in range(steps):
+        v, w = tracker.command(x, y, yaw, v, w)  # already within the speed / accel limits
+        if i == 0:
+            first = (float(v), float(w))
+        x, y, yaw = integrate_unicycle(x, y, yaw, v, w, dt_s)
+        out[i] = x, y, yaw
+    return out, first

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from ea_nav_core.control import DEFAULT_GOAL_TOLERANCE_M
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.sim.body import Odometry, OdometryDrift, integrate_unicycle, limit_command
 from ea_nav_core.sim.camera import CameraConfig, RayCamera
@@ -50,7 +51,7 @@ class Simulator:
         body: RobotProfile,
         camera: CameraConfig | None = None,
         drift: OdometryDrift | None = None,
-        goal_tolerance_m: float = 0.25,
+        goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M,
         dt_s: float = CONTROL_DT_S,
         seed: int = 0,
         camera_forward_m: float | None = None,
@@ -106,12 +107,6 @@ class Simulator:
     @property
     def pose(self) -> tuple[float, float, float]:
         return self.x, self.y, self.yaw
-
-    def collides_at(self, x_m: float, y_m: float, yaw_rad: float) -> bool:
-        """MuJoCo's verdict for the body at a world pose (does not move the body)."""
-        hit = self.collider.collides(x_m, y_m, yaw_rad)
-        self.collider.place(self.x, self.y, self.yaw)
-        return hit
 
     def _at_goal(self) -> bool:
         return (

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ea_nav_core.embodiment import Embodiment
+from ea_nav_core.frames import wrap_angle
 
 __all__ = [
     'WORLD_KINDS',
@@ -100,7 +101,7 @@ class Box:
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         x, y, z = self.centre
         centre = (c * x - s * y + offset_xy[0], s * x + c * y + offset_xy[1], z)
-        return Box(centre, self.half_size, _wrap(self.yaw + yaw_rad), self.rgba, self.pattern)
+        return Box(centre, self.half_size, wrap_angle(self.yaw + yaw_rad), self.rgba, self.pattern)
 
 
 @dataclass(frozen=True)
@@ -193,10 +194,6 @@ def make_world(kind: str, seed: int) -> World:
 # --------------------------------------------------------------------------------- builders
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _colour(rng: np.random.Generator) -> tuple[float, float, float, float]:
     rgb = _PALETTE[rng.integers(len(_PALETTE))] * rng.uniform(0.85, 1.1)
     return (*np.clip(rgb, 0.0, 1.0).tolist(), 1.0)
@@ -262,7 +259,7 @@ def _clutter(rng, n: int, half: float, keep_clear: list[np.ndarray], low_fractio
 
 
 def _facing(s: np.ndarray, g: np.ndarray, rng) -> float:
-    return _wrap(math.atan2(g[1] - s[1], g[0] - s[0]) + rng.uniform(-0.6, 0.6))
+    return wrap_angle(math.atan2(g[1] - s[1], g[0] - s[0]) + rng.uniform(-0.6, 0.6))
 
 
 def _scattered(rng, seed: int, kind: str, n_range, low_fraction: float) -> World:
@@ -437,7 +434,7 @@ def _crossing(rng, seed: int, kind: str) -> World:
     goal = rot @ np.array([gx, gy])
     corners = np.concatenate([b.corners_xy() for b in boxes])
     bounds = (corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max())
-    heading = _wrap(yaw + rng.uniform(-0.5, 0.5))
+    heading = wrap_angle(yaw + rng.uniform(-0.5, 0.5))
     return World(
         kind,
         seed,

@@ -1,6 +1,6 @@
-"""Training records from rosbag2 recordings (the DESIGN topics), read without ROS.
+"""Training records from rosbag2 recordings (the topics of docs/DESIGN.md), read without ROS.
 
-Topics (relative names as DESIGN.md; a leading '/' in the bag is fine):
+Topics (relative names as docs/DESIGN.md; a leading '/' in the bag is fine):
 ``camera/color/image_raw`` (or ``.../compressed``), ``camera/depth/image_rect_raw``,
 ``camera/color/camera_info``, ``odom``.
 

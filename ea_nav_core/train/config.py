@@ -23,12 +23,20 @@ class TrainConfig:
     bag_category: str = ''  # category name recorded for bag episodes
     categories: list[str] = field(default_factory=list)  # keep only these (empty: all)
     preset: str = 'tiny'
+    depth_grid: int = 0  # depth tokens per side; 0: the preset's (tiny 4, paper 8)
+    max_depth_m: float = 0.0  # depth clip and scale of the input, m; 0: the preset's (10)
+    action_dim_weights: list[float] = field(default_factory=list)  # (dx, dy, dyaw); []: 1,1,1
     use_embodiment_token: bool = True  # False: the paper's Fig. 7(b) ablation
     init_from: str = ''  # stage 2 starts from the stage 1 checkpoint (.safetensors)
     freeze_encoders: bool = True  # stage 2 only: RGB and depth encoders frozen (the paper)
     steps: int = 2000
     batch_size: int = 32  # global over all DDP ranks (paper: 64 pretraining, 32 fine-tuning)
-    optimizer: str = 'adam'  # the paper: Adam with weight decay
+    # 'adamw' (decoupled decay), not 'adam': with Adam's L2 decay added to the gradient, the
+    # tiny conv encoders (whose data gradient is small behind their LayerNorm) had their weights
+    # driven to zero by Adam's normalised steps (first depth conv |w| 0.17 -> 5e-31 in 4k steps;
+    # the old shipped model: 0.0066): every RGB and depth token became a constant and the
+    # policy drove blind. The paper's "Adam with weight decay" is kept as the decoupled form.
+    optimizer: str = 'adamw'
     lr_max: float = 1e-3  # paper 1e-4 over 500k steps; a few thousand tiny steps need more
     lr_min: float = 1e-4  # paper 1e-5; cosine from lr_max to lr_min
     warmup_steps: int = 50
@@ -42,6 +50,7 @@ class TrainConfig:
     risk_fraction: float = 0.8  # stage 2: a frame with risk samples uses one this often
     risk_frame_share: float = 0.5  # stage 2: batch share drawn from frames with risk samples
     label_stride: int = 2  # stage 2: label every n-th frame of each episode
+    exact_labels: bool = False  # stage 2, simulator episodes: labels from the true boxes
     max_risk_per_frame: int = 4  # cap of augmented risk samples kept per source frame
     seed: int = 0
     device: str = 'cpu'
@@ -62,6 +71,13 @@ class TrainConfig:
             raise ValueError(f'train.hindsight_prob must be in [0, 1], got {self.hindsight_prob}')
         if not 0.0 <= self.risk_fraction <= 1.0:
             raise ValueError(f'train.risk_fraction must be in [0, 1], got {self.risk_fraction}')
+        if self.action_dim_weights and len(self.action_dim_weights) != 3:
+            raise ValueError(
+                'train.action_dim_weights needs 3 numbers (dx, dy, dyaw), got '
+                f'{self.action_dim_weights}'
+            )
+        if self.depth_grid < 0:
+            raise ValueError(f'train.depth_grid must be >= 0, got {self.depth_grid}')
         if not self.data and not self.bags:
             raise ValueError('train needs data: give --data DIR (simulator episodes) or --bags')
         if self.lr_min > self.lr_max:

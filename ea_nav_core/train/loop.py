@@ -51,6 +51,8 @@ def build_model(cfg: TrainConfig):
         'distance_loss_weight': cfg.dist_weight,
         'correction_loss_weight': cfg.corr_weight,
     }
+    if cfg.action_dim_weights:
+        weights['action_dim_weights'] = tuple(float(v) for v in cfg.action_dim_weights)
     if cfg.init_from:
         start = load_checkpoint(cfg.init_from)
         start_cfg = start.cfg
@@ -64,6 +66,10 @@ def build_model(cfg: TrainConfig):
         model = EANav(model_cfg)
         model.load_state_dict(start.state_dict())
         return model, model_cfg
+    if cfg.depth_grid:
+        weights['depth_grid'] = cfg.depth_grid
+    if cfg.max_depth_m:
+        weights['max_depth_m'] = cfg.max_depth_m
     model_cfg = EANavConfig.preset(
         cfg.preset, use_embodiment_token=cfg.use_embodiment_token, **weights
     )
@@ -134,16 +140,14 @@ def _check_resume(state_path: Path, cfg: TrainConfig) -> int:
     return meta['step']
 
 
-def _forward(module, batch, cfg: TrainConfig):
-    stage = cfg.stage
-    return module(batch, stage=stage)
-
-
 def train(cfg: TrainConfig, ctx: DistContext | None = None) -> dict:
     """Run (or resume) one stage; returns a summary dict (rank 0 writes the files)."""
     own_ctx = ctx is None
     ctx = ctx or init_distributed(cfg.device)
     torch.set_num_threads(cfg.threads)
+    # Trained weights and Adam moments drift into subnormal floats, which x86 computes on
+    # microcode: measured 1.27 s vs 0.93 s per tiny-preset step of 64 late in stage 1.
+    torch.set_flush_denormal(True)
     out = Path(cfg.out_dir)
     if ctx.is_main:
         out.mkdir(parents=True, exist_ok=True)
@@ -203,7 +207,7 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
         torch.manual_seed(
             int(np.random.default_rng([cfg.seed, step, ctx.rank, 7]).integers(2**31))
         )  # dropout etc.: a function of (seed, step, rank), so resume is exact
-        loss, logs = _forward(module, batch, cfg)
+        loss, logs = module(batch, stage=cfg.stage)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.grad_clip > 0:

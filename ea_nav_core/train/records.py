@@ -35,7 +35,11 @@ class EpisodeRecord:
     world_seed: int = -1
     success: bool = True
     collided: bool = False
-    obstacles: np.ndarray | None = None  # (M, 8) simulator ground truth, unused for training
+    obstacles: np.ndarray | None = None  # (M, 8) simulator ground truth (exact risk labels)
+    # (T, H, 3) odom x_m, y_m, yaw_rad of the expert's plan from each step (DAgger records:
+    # the states are the policy's, the labels the expert's); None: the recorded future poses
+    # are the plan (expert demonstrations, bags)
+    label_poses: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         t = self.rgb.shape[0]
@@ -53,6 +57,15 @@ class EpisodeRecord:
                     f'episode {self.source!r}: field {name!r} has shape '
                     f'{np.asarray(getattr(self, name)).shape}, expected {want}'
                 )
+        if self.label_poses is not None and (
+            self.label_poses.ndim != 3
+            or self.label_poses.shape[0] != t
+            or self.label_poses.shape[2] != 3
+        ):
+            raise ValueError(
+                f"episode {self.source!r}: field 'label_poses' has shape "
+                f'{self.label_poses.shape}, expected ({t}, H, 3)'
+            )
         if not self.dt_s > 0:
             raise ValueError(f'episode {self.source!r}: dt must be > 0 s, got {self.dt_s}')
 

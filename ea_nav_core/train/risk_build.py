@@ -25,9 +25,9 @@ import numpy as np
 
 from ea_nav_core.train.records import EpisodeRecord
 from ea_nav_core.train.risk_labels import RiskLabels
-from ea_nav_core.train.samples import SampleTiming, future_pose_indices, odom_to_base
+from ea_nav_core.train.samples import SampleTiming, plan_waypoints
 
-__all__ = ['build_risk_labels', 'cached_risk_labels', 'frame_labels']
+__all__ = ['build_risk_labels', 'cached_risk_labels', 'collect_labels', 'frame_labels']
 
 _MIN_PLAN_M = 0.05
 # The augmentation default (1.5) keeps the scaled plan near its recorded length; an expert plan
@@ -49,9 +49,7 @@ def frame_labels(
     from ea_nav_core.pointcloud import CameraMount
 
     n = rec.length
-    fut = future_pose_indices(t, n, timing)
-    pose_t = rec.pose[t].astype(np.float64)
-    waypoints = odom_to_base(rec.pose[fut, :2].astype(np.float64), pose_t)
+    waypoints = plan_waypoints(rec, t, timing)
     if float(np.hypot(*waypoints[-1])) < _MIN_PLAN_M:
         return None
     frames = np.unique(np.minimum(t + np.arange(timing.horizon) * timing.horizon_stride, n - 1))
@@ -72,21 +70,24 @@ def frame_labels(
     )
 
 
-def build_risk_labels(
+def collect_labels(
     records: list[EpisodeRecord],
     timing: SampleTiming,
     stride: int,
-    max_risk: int,
-    seed: int,
+    label_fn,
+    desc: str,
+    info: dict,
     progress: bool = True,
 ) -> RiskLabels:
+    """``RiskLabels`` of every ``stride``-th frame: ``label_fn(record index, t)`` returns an
+    ``augment.AugmentResult`` (its original plan and its risk samples are kept) or None."""
     from tqdm import tqdm
 
     rows: dict[str, list] = {k: [] for k in ('rec', 'step', 'is_gt', 'wp', 'dist', 'feas')}
     jobs = [(i, t) for i, r in enumerate(records) for t in range(0, r.length - 1, stride)]
     t0 = time.perf_counter()
-    for i, t in tqdm(jobs, desc='risk labels', unit='frame', disable=not progress):
-        res = frame_labels(records[i], t, timing, [seed, i, t], max_risk)
+    for i, t in tqdm(jobs, desc=desc, unit='frame', disable=not progress):
+        res = label_fn(i, t)
         if res is None:
             continue
         for lab, gt in [(res.original, True)] + [(r, False) for r in res.risk_samples]:
@@ -98,11 +99,10 @@ def build_risk_labels(
             rows['feas'].append(np.asarray(lab.feasible, bool))
     h = timing.horizon
     info = {
+        **info,
         'frames': len(jobs),
         'seconds': time.perf_counter() - t0,
         'stride': stride,
-        'max_risk': max_risk,
-        'seed': seed,
         'horizon_stride': timing.horizon_stride,
         'horizon': h,
     }
@@ -116,6 +116,21 @@ def build_risk_labels(
         [r.source for r in records],
         info,
     )
+
+
+def build_risk_labels(
+    records: list[EpisodeRecord],
+    timing: SampleTiming,
+    stride: int,
+    max_risk: int,
+    seed: int,
+    progress: bool = True,
+) -> RiskLabels:
+    def label(i: int, t: int):
+        return frame_labels(records[i], t, timing, [seed, i, t], max_risk)
+
+    info = {'max_risk': max_risk, 'seed': seed}
+    return collect_labels(records, timing, stride, label, 'risk labels', info, progress)
 
 
 def cached_risk_labels(
@@ -134,6 +149,7 @@ def cached_risk_labels(
             'max_risk': cfg.max_risk_per_frame,
             'h': timing.horizon,
             'hs': timing.horizon_stride,
+            'exact': bool(getattr(cfg, 'exact_labels', False)),
         },
         sort_keys=True,
     )
@@ -143,7 +159,13 @@ def cached_risk_labels(
     distributed = dist.is_available() and dist.is_initialized()
     rank = dist.get_rank() if distributed else 0
     if rank == 0 and not path.exists():
-        labels = build_risk_labels(
+        if getattr(cfg, 'exact_labels', False):
+            from ea_nav_core.train.exact_labels import build_exact_labels
+
+            build = build_exact_labels
+        else:
+            build = build_risk_labels
+        labels = build(
             records,
             timing,
             cfg.label_stride,

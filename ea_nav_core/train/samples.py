@@ -12,6 +12,9 @@ Timing (stored in the dataset and checked against the model config):
   next in ``horizon_dt_s`` (see :func:`poses_to_actions`), so the action targets and the
   trajectory targets describe the same motion.
 
+DAgger records (``rec.label_poses``, see ``records.py``) take the H waypoints from the expert's
+plan stored for step t instead of the recorded future, and always the episode's goal.
+
 Goal (the paper's g, base frame at t): with probability ``hindsight_prob`` a *hindsight* goal,
 the base position at a uniformly drawn future step between the end of the horizon and the end
 of the recording (relabelling: the recorded motion is a demonstration of reaching any later
@@ -24,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ea_nav_core.frames import odom_to_base, wrap_angle
 from ea_nav_core.train.records import EpisodeRecord
 
 __all__ = [
@@ -33,6 +37,7 @@ __all__ = [
     'poses_to_actions',
     'future_pose_indices',
     'history_indices',
+    'plan_waypoints',
 ]
 
 
@@ -87,17 +92,6 @@ def future_pose_indices(t: int, length: int, timing: SampleTiming) -> np.ndarray
     return np.minimum(idx, length - 1)
 
 
-def odom_to_base(points_xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """Points (..., 2) in odom -> base frame of ``pose`` (x, y, yaw)."""
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    d = np.asarray(points_xy, dtype=np.float64) - pose[:2]
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
-
-
-def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def poses_to_actions(poses: np.ndarray, dt_s: float) -> np.ndarray:
     """(N+1, 3) poses -> (N, 2) unicycle (v, w) driving each pose to the next in ``dt_s``.
 
@@ -107,7 +101,7 @@ def poses_to_actions(poses: np.ndarray, dt_s: float) -> np.ndarray:
     """
     poses = np.asarray(poses, dtype=np.float64)
     d = np.diff(poses[:, :2], axis=0)
-    dyaw = _wrap(np.diff(poses[:, 2]))
+    dyaw = wrap_angle(np.diff(poses[:, 2]))
     chord = np.hypot(d[:, 0], d[:, 1])
     mid = poses[:-1, 2] + 0.5 * dyaw
     forward = d[:, 0] * np.cos(mid) + d[:, 1] * np.sin(mid)
@@ -115,6 +109,17 @@ def poses_to_actions(poses: np.ndarray, dt_s: float) -> np.ndarray:
     ratio = np.where(np.abs(half) > 1e-6, half / np.sin(np.where(half == 0, 1.0, half)), 1.0)
     v = np.sign(forward) * chord * ratio / dt_s
     return np.stack([v, dyaw / dt_s], axis=-1).astype(np.float32)
+
+
+def plan_waypoints(rec: EpisodeRecord, t: int, timing: SampleTiming) -> np.ndarray:
+    """(H, 2) the plan of step t in its base frame: the DAgger label when the record has one,
+    else the recorded future poses (held at the end of the recording)."""
+    pose_t = rec.pose[t].astype(np.float64)
+    if rec.label_poses is not None:
+        future = rec.label_poses[t]
+    else:
+        future = rec.pose[future_pose_indices(t, rec.length, timing)]
+    return odom_to_base(future[:, :2].astype(np.float64), pose_t)
 
 
 def build_sample(
@@ -131,12 +136,16 @@ def build_sample(
     hist = history_indices(t, timing)
     fut = future_pose_indices(t, n, timing)
     pose_t = rec.pose[t].astype(np.float64)
-    chain = np.concatenate([pose_t[None], rec.pose[fut].astype(np.float64)], axis=0)
+    future = rec.pose[fut] if rec.label_poses is None else rec.label_poses[t]
+    chain = np.concatenate([pose_t[None], future.astype(np.float64)], axis=0)
     waypoints = odom_to_base(chain[1:, :2], pose_t)
     actions = poses_to_actions(chain, timing.horizon_dt_s)
 
     first_goal_step = min(n - 1, t + timing.horizon * timing.horizon_stride)
-    use_hindsight = rec.goal_odom is None or rng.random() < hindsight_prob
+    # a DAgger label is the expert's way to the episode's goal, never to a hindsight point
+    use_hindsight = rec.label_poses is None and (
+        rec.goal_odom is None or rng.random() < hindsight_prob
+    )
     if use_hindsight:
         j = int(rng.integers(first_goal_step, n)) if first_goal_step < n - 1 else n - 1
         goal_odom = rec.pose[j, :2]

@@ -8,6 +8,9 @@ metres NaN invalid, ``pose (T,3)`` odom x, y, yaw, ``action (T,2)`` the expert's
 
 Only successful, collision-free episodes are demonstrations: a failed expert run is dropped
 (``load_sim_episodes`` reports how many), because behaviour cloning would copy the failure.
+DAgger episodes (``ea_nav_core.train.dagger``) also carry ``label_poses (T, H, 3)``, the
+expert's plan from every state the policy reached; they are kept even when the policy failed
+(the states just before a collision are the ones it most needs to learn).
 """
 
 from __future__ import annotations
@@ -80,6 +83,7 @@ def load_sim_episode(path: str | Path) -> EpisodeRecord:
             success=bool(_scalar(data, 'success', True)),
             collided=bool(_scalar(data, 'collided', False)),
             obstacles=obstacles,
+            label_poses=data['label_poses'].astype(np.float32) if 'label_poses' in data else None,
         )
 
 
@@ -99,7 +103,9 @@ def load_sim_episodes(
             if wanted is not None and rec.category not in wanted:
                 counts['category'] += 1
                 continue
-            if not keep_failures and (not rec.success or rec.collided):
+            # a DAgger record's labels are the expert's whatever the policy did: always kept
+            failed = not rec.success or rec.collided
+            if not keep_failures and failed and rec.label_poses is None:
                 counts['failed'] += 1
                 continue
             if rec.length < min_steps:

@@ -1,0 +1,308 @@
+"""Control decisions: the inputs' state, the policy's plan and the settings -> the command.
+
+One module for the ROS node (through ``ea_nav_ros.decision``) and the closed-loop evaluation
+(``ea_nav_core.evaluate.controllers.PolicyController``), so that what the evaluation measures is
+what the robot runs. No ROS, no torch, no clock, no I/O: values in, values out.
+
+Units: metres, seconds, m/s, rad/s; the base frame has x forward, y left.
+
+One control tick:
+
+1. ``stale_reasons(inputs, sensor_timeout_s, ...)``: why the inputs cannot be used (a required
+   topic missing, older than ``sensor_timeout_s`` or stamped in the future, a topic whose last
+   message was malformed, no RGB/depth pair); an empty list when they can.
+2. ``plan_and_decide(step, goal_base_xy, reasons, settings)``: ``precheck`` first (bad inputs,
+   no goal, goal reached need no plan); only when it lets the tick go on is
+   ``step(**settings.policy_kwargs())`` called (``Policy.step`` with the frames bound), and
+   ``decide`` turns its plan into the command. The node and the evaluation both call it.
+
+The states, in the order they are checked (the first that applies wins):
+
+=================  =====  ============  ======================================================
+state              level  command       when
+=================  =====  ============  ======================================================
+inputs_bad         WARN   (0, 0)        ``stale_reasons`` is not empty (the reason names them)
+inputs_bad         ERROR  (0, 0)        the goal is not finite
+waiting_for_goal   OK     (0, 0)        no goal
+goal_reached       OK     (0, 0)        distance to the goal <= ``goal_tolerance_m``
+policy_error       ERROR  (0, 0)        the policy raised, gave no plan, or a non-finite cmd
+history_filling    OK     (0, 0)        ``plan.history_full`` is False (first ticks, resets)
+blocked            WARN   (0, w)        ``plan.stopped``: risky, no feasible correction; w is
+                                        the plan's turn in place
+correcting         OK     plan.cmd      risky plan, rotated by ``plan.correction_deg``
+risky              OK     plan.cmd      risky plan, not corrected (``use_correction`` off)
+driving            OK     plan.cmd      otherwise
+=================  =====  ============  ======================================================
+
+Every command is finite and clamped once, here, to +-``max_linear_speed`` and
++-``max_angular_speed``. The node adds one state of its own, ``watchdog_stop`` (a tick that
+overran its deadline), which is about time, not about the plan.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import IntEnum, StrEnum
+from typing import Any
+
+__all__ = [
+    'DEFAULT_GOAL_TOLERANCE_M',
+    'DEFAULT_RISK_THRESHOLD_M',
+    'ControlDecision',
+    'ControlSettings',
+    'InputState',
+    'Level',
+    'State',
+    'decide',
+    'from_plan',
+    'plan_and_decide',
+    'precheck',
+    'stale_reasons',
+]
+
+DEFAULT_GOAL_TOLERANCE_M = 0.25  # the node's goal_tolerance and the simulator's arrival radius
+DEFAULT_RISK_THRESHOLD_M = 0.5  # the paper's delta_s
+
+
+class Level(IntEnum):
+    """Diagnostic level; the values are diagnostic_msgs/DiagnosticStatus's level bytes."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+class State(StrEnum):
+    """What the tick decided (the module docstring's table); compares equal to its string."""
+
+    INPUTS_BAD = 'inputs_bad'
+    WAITING_FOR_GOAL = 'waiting_for_goal'
+    GOAL_REACHED = 'goal_reached'
+    POLICY_ERROR = 'policy_error'
+    HISTORY_FILLING = 'history_filling'
+    BLOCKED = 'blocked'
+    CORRECTING = 'correcting'
+    RISKY = 'risky'
+    DRIVING = 'driving'
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """The settings a decision depends on (a snapshot; the node makes one per tick)."""
+
+    max_linear_speed: float  # m/s, > 0: the largest |v| sent
+    max_angular_speed: float  # rad/s, > 0: the largest |w| sent
+    use_correction: bool = True  # apply Risk-Aware Correction to risky plans
+    goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M  # m, >= 0: closer than this is reached
+    risk_threshold_m: float = DEFAULT_RISK_THRESHOLD_M  # m, clearance under which a plan is risky
+    correction_threshold: float | None = None  # tau; None: the policy's (checkpoint's) own
+    # 'full': risky plans are rotated by the correction; 'stop_only' (an evaluation ablation):
+    # never rotated, every risky plan is a stop turn (``Policy.step``'s ``correction_mode``)
+    correction_mode: str = 'full'
+
+    def __post_init__(self) -> None:
+        for name in ('max_linear_speed', 'max_angular_speed'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} must be a finite speed > 0, got {value!r}')
+        if not (math.isfinite(self.goal_tolerance_m) and self.goal_tolerance_m >= 0):
+            raise ValueError(
+                f'goal_tolerance_m must be finite and >= 0, got {self.goal_tolerance_m!r}'
+            )
+        if not math.isfinite(self.risk_threshold_m):
+            raise ValueError(f'risk_threshold_m must be finite, got {self.risk_threshold_m!r}')
+        tau = self.correction_threshold
+        if tau is not None and not math.isfinite(tau):
+            raise ValueError(f'correction_threshold must be finite or None, got {tau!r}')
+        if self.correction_mode not in ('full', 'stop_only'):
+            raise ValueError(
+                f"correction_mode must be 'full' or 'stop_only', got {self.correction_mode!r}"
+            )
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of ``Policy.step`` that these settings fix
+        (``correction_mode`` only when it is not the default ``'full'``)."""
+        kwargs: dict[str, Any] = {
+            'use_correction': bool(self.use_correction),
+            'risk_threshold': float(self.risk_threshold_m),
+            'correction_threshold': self.correction_threshold,
+            'max_linear_speed': float(self.max_linear_speed),
+            'max_angular_speed': float(self.max_angular_speed),
+        }
+        if self.correction_mode != 'full':
+            kwargs['correction_mode'] = self.correction_mode
+        return kwargs
+
+
+@dataclass(frozen=True)
+class ControlDecision:
+    """One tick's outcome: send ``cmd``; report ``state``, ``level`` and ``reason``."""
+
+    cmd: tuple[float, float]  # (v m/s, w rad/s), finite, within the limits
+    state: State
+    level: Level
+    reason: str  # for people: what happened and why (which topic, which distance, ...)
+
+
+@dataclass(frozen=True)
+class InputState:
+    """What is known about one input topic at the tick."""
+
+    name: str  # topic name, used in the reasons
+    age_s: float | None  # now - header stamp of the last good message, s; None: none received
+    malformed: str | None = None  # why the last message was malformed; None: it was good
+    required: bool = True  # False: only a malformed message counts (optional camera info)
+
+
+def stale_reasons(
+    inputs: Sequence[InputState],
+    sensor_timeout_s: float,
+    *,
+    rgb_depth_paired: bool = True,
+    sync_slop_s: float | None = None,
+) -> list[str]:
+    """Why the inputs cannot be used this tick, one reason per topic, in ``inputs`` order.
+
+    A topic counts when its last message was malformed, or (``required`` only) when nothing has
+    arrived or its age is beyond +-``sensor_timeout_s`` (a negative age: stamped in the future).
+    When every topic is fine but there is no RGB/depth pair within ``sync_slop_s`` s, that is
+    the reason. An empty list: the inputs are usable.
+    """
+    reasons = []
+    for topic in inputs:
+        if topic.malformed is not None:
+            reasons.append(f'{topic.name} malformed: {topic.malformed}')
+        elif not topic.required:
+            continue
+        elif topic.age_s is None:
+            reasons.append(f'{topic.name} missing (nothing received)')
+        elif not abs(topic.age_s) <= sensor_timeout_s:  # a NaN age is stale too
+            word = 'stamped in the future' if topic.age_s < 0 else 'stale'
+            reasons.append(
+                f'{topic.name} {word}: age {topic.age_s:.3f} s > sensor_timeout '
+                f'{sensor_timeout_s:.3f} s'
+            )
+    if not reasons and not rgb_depth_paired:
+        slop = '' if sync_slop_s is None else f' within sync_slop {sync_slop_s:.3f} s'
+        reasons.append(f'no RGB/depth pair{slop}')
+    return reasons
+
+
+_ZERO = (0.0, 0.0)
+
+
+def _zero(state: State, level: Level, reason: str) -> ControlDecision:
+    return ControlDecision(_ZERO, state, level, reason)
+
+
+def precheck(
+    goal_base_xy, stale: Sequence[str], settings: ControlSettings
+) -> ControlDecision | None:
+    """The decisions that need no plan: bad inputs (``stale``, from ``stale_reasons``), no goal
+    (``goal_base_xy`` None) or the goal (x, y) m in the base frame within the tolerance.
+    None: the tick needs a plan."""
+    if stale:
+        return _zero(State.INPUTS_BAD, Level.WARN, '; '.join(stale))
+    if goal_base_xy is None:
+        return _zero(State.WAITING_FOR_GOAL, Level.OK, 'no goal: publish goal_pose or set goal')
+    x, y = (float(c) for c in goal_base_xy)
+    distance = math.hypot(x, y)
+    if not math.isfinite(distance):
+        return _zero(State.INPUTS_BAD, Level.ERROR, f'goal is not finite ({x}, {y}) m')
+    if distance <= settings.goal_tolerance_m:
+        return _zero(
+            State.GOAL_REACHED,
+            Level.OK,
+            f'goal reached: {distance:.3f} m <= goal_tolerance {settings.goal_tolerance_m:.3f} m; '
+            'waiting for a new goal',
+        )
+    return None
+
+
+def _clamp(value: float, limit: float) -> float:
+    return min(max(value, -limit), limit)
+
+
+def from_plan(plan, settings: ControlSettings) -> ControlDecision:
+    """The command from a ``ea_nav_core.policy.Plan``: reads ``cmd``, ``history_full``,
+    ``stopped``, ``risky`` and ``correction_deg`` (rows policy_error .. driving of the table)."""
+    try:
+        v, w = (float(c) for c in plan.cmd)
+    except (TypeError, ValueError) as exc:
+        return _zero(State.POLICY_ERROR, Level.ERROR, f'policy returned no (v, w) command: {exc}')
+    if not (math.isfinite(v) and math.isfinite(w)):
+        return _zero(
+            State.POLICY_ERROR,
+            Level.ERROR,
+            f'policy returned a non-finite command ({v}, {w}); zero velocity',
+        )
+    if not plan.history_full:
+        return _zero(
+            State.HISTORY_FILLING, Level.OK, 'holding still until the k-frame history is full'
+        )
+    w = _clamp(w, settings.max_angular_speed)
+    if plan.stopped:
+        return ControlDecision(
+            (0.0, w),
+            State.BLOCKED,
+            Level.WARN,
+            'risky plan and no feasible correction bin: no forward motion, turning in place at '
+            f'{w:+.2f} rad/s',
+        )
+    v = _clamp(v, settings.max_linear_speed)
+    if plan.risky and plan.correction_deg is not None:
+        state, reason = (
+            State.CORRECTING,
+            f'risky plan corrected by {float(plan.correction_deg):+.0f} deg',
+        )
+    elif plan.risky:
+        state = State.RISKY
+        reason = (
+            'risky plan, correction disabled (use_correction false)'
+            if not settings.use_correction
+            else 'risky plan, not corrected'
+        )
+    else:
+        state, reason = State.DRIVING, 'driving to the goal'
+    return ControlDecision((v, w), state, Level.OK, reason)
+
+
+def decide(
+    plan,
+    goal_base_xy,
+    stale: Sequence[str],
+    settings: ControlSettings,
+    *,
+    policy_error: str | None = None,
+) -> ControlDecision:
+    """The whole decision of a tick: ``precheck``; then ``policy_error`` (why the policy gave no
+    plan) or a missing ``plan`` -> zero, ERROR; else ``from_plan``."""
+    early = precheck(goal_base_xy, stale, settings)
+    if early is not None:
+        return early
+    if policy_error is not None:
+        return _zero(State.POLICY_ERROR, Level.ERROR, policy_error)
+    if plan is None:
+        return _zero(State.POLICY_ERROR, Level.ERROR, 'no plan for this tick; zero velocity')
+    return from_plan(plan, settings)
+
+
+def plan_and_decide(
+    step: Callable[..., Any],
+    goal_base_xy,
+    stale: Sequence[str],
+    settings: ControlSettings,
+):
+    """One tick: ``precheck``, and only when the tick needs a plan
+    ``plan = step(**settings.policy_kwargs())`` (``Policy.step`` with the frames, goal,
+    embodiment and stamp bound), then ``decide``. Returns (decision, plan or None).
+
+    ``step`` is the only thing called; an exception from it propagates (the node turns it into
+    ``decide(None, ..., policy_error=...)``; the evaluation lets it fail loudly)."""
+    early = precheck(goal_base_xy, stale, settings)
+    if early is not None:
+        return early, None
+    plan = step(**settings.policy_kwargs())
+    return decide(plan, goal_base_xy, stale, settings), plan

@@ -1,0 +1,120 @@
+"""Stage 2 labels from the simulator's exact geometry instead of the depth-fused local map.
+
+In simulation the boxes are known, so Spatial Perception's distance labels and the correction
+head's feasible bins need not inherit the depth labeller's errors (ground fitted by RANSAC,
+fused noisy depth, occupancy cells): the obstacles of a frame are the outlines of the boxes this
+body can hit (``sim.worlds.height_class``: neither stepped over nor passed under), sampled every
+``OUTLINE_SPACING_M``, in the base frame of the frame. They go through the same step 3 of the
+Risk Trajectory Augmentation (``augment.label_trajectory``: clearance of the footprint along
+the plan, scaled and rotated risk trajectories, multi-hot feasible bins) as the depth path does,
+so both label sources share one definition of "distance" and "feasible". Bags have no boxes and
+keep the depth path (``risk_build``).
+
+The simulator runs without odometry drift for training data, so the odom frame of the records
+is the world frame of the boxes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ea_nav_core.frames import odom_to_base
+from ea_nav_core.train.records import EpisodeRecord
+from ea_nav_core.train.risk_labels import RiskLabels
+from ea_nav_core.train.samples import SampleTiming, plan_waypoints
+
+__all__ = ['relevant_box_rows', 'box_outline_points', 'exact_frame_labels', 'build_exact_labels']
+
+OUTLINE_SPACING_M = 0.02  # below the 5 cm the expert plans at
+CROP_RADIUS_M = 7.0  # outline points farther than this from the robot are dropped
+HEIGHT_TOLERANCE_M = 1e-6
+_MIN_PLAN_M = 0.05
+
+
+def relevant_box_rows(obstacles: np.ndarray, embodiment) -> np.ndarray:
+    """Rows [cx, cy, cz, hx, hy, hz, yaw, pattern] of the boxes the body can hit."""
+    o = np.asarray(obstacles, np.float64).reshape(-1, 8)
+    bottom, top = o[:, 2] - o[:, 5], o[:, 2] + o[:, 5]
+    step_over = top <= embodiment.max_traversable_height + HEIGHT_TOLERANCE_M
+    pass_under = bottom >= embodiment.height - HEIGHT_TOLERANCE_M
+    return o[~step_over & ~pass_under]
+
+
+def box_outline_points(rows: np.ndarray, spacing_m: float = OUTLINE_SPACING_M) -> np.ndarray:
+    """(N, 2) world-frame points every ``spacing_m`` along each box's floor outline."""
+    pts = []
+    for cx, cy, _, hx, hy, _, yaw, _ in np.asarray(rows, np.float64).reshape(-1, 8):
+        nx = max(1, int(np.ceil(2 * hx / spacing_m)))
+        ny = max(1, int(np.ceil(2 * hy / spacing_m)))
+        u = np.linspace(-hx, hx, nx + 1)
+        v = np.linspace(-hy, hy, ny + 1)
+        local = np.concatenate(
+            [
+                np.stack([u, np.full_like(u, -hy)], 1),
+                np.stack([u, np.full_like(u, hy)], 1),
+                np.stack([np.full_like(v, -hx), v], 1),
+                np.stack([np.full_like(v, hx), v], 1),
+            ]
+        )
+        c, s = np.cos(yaw), np.sin(yaw)
+        pts.append(local @ np.array([[c, s], [-s, c]]) + (cx, cy))
+    return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+
+def exact_frame_labels(
+    rec: EpisodeRecord,
+    t: int,
+    timing: SampleTiming,
+    seed,
+    max_risk: int,
+    outline_xy: np.ndarray | None = None,
+    embodiment=None,
+):
+    """``augment.AugmentResult`` of frame t from the record's boxes (None: standing plan).
+
+    ``outline_xy``: the record's outline points (``box_outline_points``) when the caller has
+    them already; ``embodiment``: label for this body instead of the record's own.
+    """
+    from ea_nav_core.augment import RiskAugmentConfig, label_trajectory
+    from ea_nav_core.embodiment import Embodiment
+    from ea_nav_core.train.risk_build import ALPHA_MAX
+
+    if rec.obstacles is None:
+        raise ValueError(f'episode {rec.source!r} has no obstacles: exact labels need sim data')
+    body = embodiment if embodiment is not None else Embodiment.from_vector(rec.embodiment)
+    waypoints = plan_waypoints(rec, t, timing)
+    if float(np.hypot(*waypoints[-1])) < _MIN_PLAN_M:
+        return None
+    if outline_xy is None:
+        outline_xy = box_outline_points(relevant_box_rows(rec.obstacles, body))
+    pose = rec.pose[t].astype(np.float64)
+    near = np.hypot(*(outline_xy - pose[:2]).T) < CROP_RADIUS_M
+    local = odom_to_base(outline_xy[near], pose)
+    cfg = RiskAugmentConfig(max_risk_samples=max_risk, alpha_max=ALPHA_MAX)
+    return label_trajectory(local, waypoints, body, np.random.default_rng(seed), cfg)
+
+
+def build_exact_labels(
+    records: list[EpisodeRecord],
+    timing: SampleTiming,
+    stride: int,
+    max_risk: int,
+    seed: int,
+    progress: bool = True,
+) -> RiskLabels:
+    """The ``RiskLabels`` cache of ``risk_build.build_risk_labels``, from exact geometry."""
+    from ea_nav_core.embodiment import Embodiment
+    from ea_nav_core.train.risk_build import collect_labels
+
+    outlines: dict[int, np.ndarray] = {}
+
+    def label(i: int, t: int):
+        rec = records[i]
+        if i not in outlines:
+            outlines.clear()  # one record at a time: frames come ordered by record
+            body = Embodiment.from_vector(rec.embodiment)
+            outlines[i] = box_outline_points(relevant_box_rows(rec.obstacles, body))
+        return exact_frame_labels(rec, t, timing, [seed, i, t], max_risk, outlines[i])
+
+    info = {'max_risk': max_risk, 'seed': seed, 'source': 'exact'}
+    return collect_labels(records, timing, stride, label, 'exact risk labels', info, progress)

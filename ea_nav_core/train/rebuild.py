@@ -1,0 +1,217 @@
+"""``ea-nav rebuild``: the one resumable command that rebuilds the shipped checkpoint.
+
+Steps, each skipped when its output exists (so a killed run resumes where it stopped; the
+training steps resume from their own ``state.safetensors``):
+
+1. ``data``: expert episodes (``sim.episodes``) in all six world kinds (``gap`` and ``hard``
+   twice as often), bodies from ``scaled_robot`` (robots scaled 1-2.2x, low cameras; three
+   shares) and the three shipped robots, 30 % of the starts with a random heading.
+2. ``stage1``: behaviour cloning of the action branch on them (``TrainConfig`` stage
+   ``pretrain``), with the turn-weighted BC loss and an 8 x 8 depth token grid.
+3. ``dagger_<r>``: for each DAgger round r = 1..R, the latest checkpoint drives
+   ``dagger_episodes`` new episodes (``train.dagger``; the expert's command is executed with
+   probability ``beta_r = dagger_beta0 / 2**(r-1)``) and every state is labelled by the expert;
+   then BC continues from that checkpoint on the expert data plus every round so far.
+4. ``stage2``: Spatial Perception and Risk-Aware Correction (``finetune``, encoders frozen), on
+   the same data, labels from the simulator's exact geometry (``train.exact_labels``).
+5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``).
+
+Everything random is seeded from ``seed``; the log ``rebuild_log.json`` records the wall time
+and the result of every step. The evaluation is a separate command (``ea-nav eval``), run on
+held-out worlds (see the model card).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+__all__ = ['RebuildConfig', 'rebuild']
+
+ROBOT_MIX = ('scaled_robot', 'scaled_robot', 'scaled_robot', 'turtlebot4', 'go2',
+             'turtlebot3_burger')  # fmt: skip
+KIND_MIX = ('easy', 'hard', 'indoor', 'gap', 'overhang', 'curb', 'gap', 'hard')
+
+
+@dataclass
+class RebuildConfig:
+    out_dir: str = 'runs/rebuild'
+    seed: int = 0
+    workers: int = 2  # processes for data generation and DAgger rollouts
+    # torch threads while training. 1, not 2: with anything else running on the two cores, two
+    # OpenMP threads wait on each other (measured 0.6-1.5 steps/s against 2.8 with one thread)
+    threads: int = 1
+    expert_episodes: int = 1000
+    random_heading_prob: float = 0.3  # expert data; DAgger uses 0.5
+    preset: str = 'tiny'
+    depth_grid: int = 8  # 8 x 8 depth tokens: one token ~11 deg of the 90 deg view
+    # depth is clipped at and divided by this. At the preset's 10 m the scenes that matter
+    # (obstacles within 3 m) use 0-0.3 of the input range and the depth tokens hardly vary
+    # (std over a batch 0.005, flat over 120 steps on depth alone; 0.017 rising to 0.023 at
+    # 2.5 m): 4 m keeps a gap 3 m ahead visible and the signal 2.5x stronger.
+    max_depth_m: float = 4.0
+    action_dim_weights: list[float] = field(default_factory=lambda: [1.0, 1.0, 12.0])
+    batch_size: int = 64
+    stage1_steps: int = 2500
+    dagger_rounds: int = 1
+    dagger_episodes: int = 200
+    dagger_beta0: float = 0.5
+    dagger_steps: int = 800
+    dagger_lr_max: float = 5e-4  # rounds continue a trained model: half the stage 1 peak
+    stage2_steps: int = 800
+    label_stride: int = 10
+    val_episodes: int = 24
+    hindsight_prob: float = 0.3
+    progress: bool = True
+
+
+def _log(out: Path, step: str, info: dict) -> None:
+    path = out / 'rebuild_log.json'
+    log = json.loads(path.read_text()) if path.exists() else {}
+    log[step] = info
+    tmp = path.with_suffix('.tmp')
+    tmp.write_text(json.dumps(log, indent=2) + '\n')
+    tmp.replace(path)
+
+
+def _train(
+    cfg: RebuildConfig,
+    stage: str,
+    out_dir: Path,
+    data: list[str],
+    steps: int,
+    init_from: str = '',
+    **extra,
+) -> str:
+    from ea_nav_core.train.config import TrainConfig
+    from ea_nav_core.train.loop import train
+
+    model = out_dir / 'model.safetensors'
+    if model.exists():
+        return str(model)
+    tc = TrainConfig(
+        stage=stage,
+        out_dir=str(out_dir),
+        data=data,
+        preset=cfg.preset,
+        depth_grid=cfg.depth_grid if not init_from else 0,
+        max_depth_m=cfg.max_depth_m if not init_from else 0.0,
+        action_dim_weights=list(cfg.action_dim_weights),
+        init_from=init_from,
+        steps=steps,
+        batch_size=cfg.batch_size,
+        hindsight_prob=cfg.hindsight_prob,
+        seed=cfg.seed,
+        threads=cfg.threads,
+        log_every=50,
+        ckpt_every=250,
+        resume=True,
+        progress=cfg.progress,
+        **extra,
+    )
+    train(tc)
+    return str(model)
+
+
+def _episodes(cfg: RebuildConfig, folder: Path, n: int, seed: int, heading_prob: float) -> None:
+    from ea_nav_core.sim.episodes import generate_episodes
+
+    generate_episodes(
+        folder,
+        n,
+        kinds=KIND_MIX,
+        categories=ROBOT_MIX,
+        seed=seed,
+        workers=cfg.workers,
+        random_heading_prob=heading_prob,
+        progress=cfg.progress,
+    )
+
+
+def _default_tau(path: Path, why: str) -> tuple[float, str]:
+    """Store the policy's default tau in ``path`` when the sweep cannot choose one."""
+    from ea_nav_core.model.checkpoint import load_checkpoint, read_metadata, save_checkpoint
+    from ea_nav_core.policy import CORRECTION_THRESHOLD_KEY, DEFAULT_CORRECTION_THRESHOLD
+
+    criterion = f'default {DEFAULT_CORRECTION_THRESHOLD:g}: calibration impossible ({why})'
+    print(f'[ea-nav rebuild] WARNING: tau = {criterion}')
+    meta = {k: v for k, v in read_metadata(path).items() if k not in ('format', 'ea_nav_config')}
+    meta[CORRECTION_THRESHOLD_KEY] = f'{DEFAULT_CORRECTION_THRESHOLD:g}'
+    meta[CORRECTION_THRESHOLD_KEY + '_criterion'] = criterion
+    save_checkpoint(load_checkpoint(path), path, meta)
+    return DEFAULT_CORRECTION_THRESHOLD, criterion
+
+
+def rebuild(cfg: RebuildConfig) -> Path:
+    """Run (or resume) every step; returns the final checkpoint's path."""
+    from ea_nav_core.train.dagger import generate_dagger_round
+
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'rebuild_config.json').write_text(json.dumps(asdict(cfg), indent=2) + '\n')
+    expert = out / 'data' / 'expert'
+    t0 = time.perf_counter()
+    _episodes(cfg, expert, cfg.expert_episodes, 100 + cfg.seed, cfg.random_heading_prob)
+    _log(out, 'data', {'episodes': cfg.expert_episodes, 'wall_s': time.perf_counter() - t0})
+
+    t0 = time.perf_counter()
+    ckpt = _train(cfg, 'pretrain', out / 'stage1', [str(expert)], cfg.stage1_steps)
+    _log(out, 'stage1', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0})
+
+    data = [str(expert)]
+    for r in range(1, cfg.dagger_rounds + 1):
+        t0 = time.perf_counter()
+        beta = cfg.dagger_beta0 / 2 ** (r - 1)
+        round_dir = out / 'data' / f'dagger_{r}'
+        counts = generate_dagger_round(
+            ckpt,
+            round_dir,
+            cfg.dagger_episodes,
+            KIND_MIX,
+            ROBOT_MIX,
+            seed=1000 * r + cfg.seed,
+            beta=beta,
+            workers=cfg.workers,
+            progress=cfg.progress,
+        )
+        data.append(str(round_dir))
+        ckpt = _train(cfg, 'pretrain', out / f'dagger_{r}', data, cfg.dagger_steps, init_from=ckpt)
+        _log(out, f'dagger_{r}', {'beta': beta, 'rollouts': counts, 'checkpoint': ckpt,
+                                  'wall_s': time.perf_counter() - t0})  # fmt: skip
+
+    t0 = time.perf_counter()
+    ckpt = _train(
+        cfg,
+        'finetune',
+        out / 'stage2',
+        data,
+        cfg.stage2_steps,
+        init_from=ckpt,
+        exact_labels=True,
+        label_stride=cfg.label_stride,
+    )
+    _log(out, 'stage2', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0})
+
+    t0 = time.perf_counter()
+    final = out / 'model.safetensors'
+    if not final.exists():
+        from ea_nav_core.evaluate.calibrate import calibrate_checkpoint
+
+        val = out / 'data' / 'val'
+        _episodes(cfg, val, cfg.val_episodes, 200 + cfg.seed, 0.0)
+        tmp = out / 'model.tmp.safetensors'
+        shutil.copyfile(ckpt, tmp)
+        try:
+            sweep = calibrate_checkpoint(
+                str(tmp), [str(val)], None, exclude_data=data, report=str(out / 'calibration.md')
+            )
+            tau, criterion = sweep.tau, sweep.criterion
+        except ValueError as exc:  # e.g. no high-risk validation sample at toy sizes
+            tau, criterion = _default_tau(tmp, str(exc))
+        tmp.replace(final)
+        _log(out, 'calibrate', {'tau': tau, 'criterion': criterion,
+                                'wall_s': time.perf_counter() - t0})  # fmt: skip
+    return final

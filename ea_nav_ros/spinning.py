@@ -1,0 +1,118 @@
+"""Running rclpy nodes: spin until Ctrl-C, stop timers, shut executors down and wait for their
+callbacks.
+
+Shared by the console entry points (``ea_nav_node``, ``ea_nav_sim_bridge``), the bag replay and
+the demo, so that every one of them ends the same way.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+__all__ = [
+    'TimerGate',
+    'raise_keyboard_interrupt',
+    'shutdown_executor',
+    'spin',
+    'startup_failed',
+    'wait_until',
+]
+
+
+def shutdown_executor(executor, timeout_s: float = 2.0) -> None:
+    """Shut an executor down and wait for the callbacks it already dispatched.
+
+    rclpy 7.1's ``Executor.shutdown`` returns without waiting for them, and a
+    MultiThreadedExecutor's worker could then take from an entity that is being destroyed;
+    its private thread pool is joined here when it has one.
+    """
+    executor.shutdown(timeout_sec=timeout_s)
+    pool = getattr(executor, '_executor', None)
+    if pool is not None:
+        pool.shutdown(wait=True)
+
+
+def spin(node, num_threads: int, before_shutdown: Callable[[], None] | None = None) -> int:
+    """Spin ``node`` on a MultiThreadedExecutor until Ctrl-C or an external shutdown; then
+    ``before_shutdown()`` (while the context is still up), shut down and destroy. Returns 0."""
+    executor = MultiThreadedExecutor(num_threads=num_threads)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if before_shutdown is not None:
+            before_shutdown()
+        shutdown_executor(executor, timeout_s=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def raise_keyboard_interrupt(signum, frame) -> None:
+    """A signal handler (SIGTERM) that ends a spin the way Ctrl-C does."""
+    raise KeyboardInterrupt
+
+
+def startup_failed(program: str, exc: BaseException) -> int:
+    """Print why ``program`` could not start in one line, shut rclpy down; returns 1."""
+    print(f'{program}: {exc}', file=sys.stderr)
+    rclpy.try_shutdown()
+    return 1
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.0005) -> bool:
+    """Poll ``predicate`` every ``poll_s`` [s] until it is true (True) or ``timeout_s`` [s]
+    has passed (False)."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll_s)
+    return True
+
+
+class TimerGate:
+    """Lets timer callbacks run until :meth:`stop`, and waits for the ones running then.
+
+    Cancelling rclpy timers while an executor spins races it (it may then call a cancelled
+    timer), so a stopped gate leaves the timers firing and their callbacks return at once.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._busy = 0  # callbacks inside the gate now
+        self._stopped = False
+
+    def enter(self) -> bool:
+        """At the start of a callback: False once stopped (return at once), else True and
+        :meth:`leave` must follow."""
+        with self._lock:
+            if self._stopped:
+                return False
+            self._busy += 1
+            return True
+
+    def leave(self) -> None:
+        with self._lock:
+            self._busy -= 1
+
+    def stop(self, timeout_s: float) -> bool:
+        """Close the gate, wait up to ``timeout_s`` [s] for the callbacks inside; False when
+        one was still running then."""
+        with self._lock:
+            self._stopped = True
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._lock:
+                if self._busy == 0:
+                    return True
+            time.sleep(0.005)
+        return False

@@ -1,0 +1,330 @@
+"""ea_nav_core.control: hand-worked decisions per state, and the node and the closed-loop
+evaluation taking the same decisions from the same plans (no DDS: the node's ``tick_decision``
+is what its control tick calls)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ea_nav_core.control import (
+    ControlSettings,
+    InputState,
+    Level,
+    State,
+    decide,
+    from_plan,
+    plan_and_decide,
+    precheck,
+    stale_reasons,
+)
+from ea_nav_core.policy import Plan
+
+LIMITS = ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5)
+FAR = np.array([3.0, 0.0], np.float32)  # a goal 3 m ahead, base frame
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def make_plan(cmd, *, history_full=True, risky=False, stopped=False, correction_deg=None):
+    zeros = np.zeros((8, 2))
+    return Plan(
+        waypoints=zeros,
+        actions=zeros,
+        distances=np.ones(8),
+        raw_waypoints=zeros,
+        raw_actions=zeros,
+        raw_distances=np.ones(8),
+        risky=risky,
+        correction_deg=correction_deg,
+        feasibility=None,
+        stopped=stopped,
+        cmd=cmd,
+        history_full=history_full,
+        tick_s=0.0,
+        stamp_s=0.0,
+    )
+
+
+# ------------------------------------------------------------------------------ stale inputs
+def test_stale_reasons_worked_by_hand():
+    inputs = [
+        InputState('rgb', 0.1),  # fresh
+        InputState('depth', 0.8),  # 0.8 s > 0.5 s: stale
+        InputState('odom', None),  # nothing yet
+        InputState('info', None, required=False),  # optional and absent: fine
+    ]
+    assert stale_reasons(inputs, 0.5) == [
+        'depth stale: age 0.800 s > sensor_timeout 0.500 s',
+        'odom missing (nothing received)',
+    ]
+    future = [InputState('rgb', -0.7), InputState('info', 0.0, 'bad K', required=False)]
+    assert stale_reasons(future, 0.5) == [
+        'rgb stamped in the future: age -0.700 s > sensor_timeout 0.500 s',
+        'info malformed: bad K',
+    ]
+    assert stale_reasons([InputState('rgb', 0.5)], 0.5) == []  # at the limit is still fresh
+    assert stale_reasons([InputState('rgb', math.nan)], 0.5)[0].startswith('rgb stale')
+    # a pair is only asked for when every topic is fine
+    assert stale_reasons(
+        [InputState('rgb', 0.0)], 0.5, rgb_depth_paired=False, sync_slop_s=0.05
+    ) == ['no RGB/depth pair within sync_slop 0.050 s']
+    assert stale_reasons([InputState('rgb', None)], 0.5, rgb_depth_paired=False) == [
+        'rgb missing (nothing received)'
+    ]
+
+
+# ------------------------------------------------------------------------------ before a plan
+def test_stale_inputs_stop_with_a_warn_naming_the_topic():
+    d = decide(make_plan((0.2, 0.1)), FAR, ['depth stale: age 0.8 s'], LIMITS)
+    assert d.cmd == (0.0, 0.0) and d.state == State.INPUTS_BAD and d.level == Level.WARN
+    assert d.reason == 'depth stale: age 0.8 s'
+
+
+def test_no_goal_holds_still():
+    d = decide(make_plan((0.2, 0.1)), None, [], LIMITS)
+    assert (d.cmd, d.state, d.level) == ((0.0, 0.0), State.WAITING_FOR_GOAL, Level.OK)
+    assert 'no goal' in d.reason
+
+
+def test_goal_within_tolerance_is_reached():
+    # |(0.2, 0.1)| = 0.2236 m <= 0.25 m; |(0.2, 0.2)| = 0.2828 m is not
+    d = decide(make_plan((0.2, 0.1)), (0.2, 0.1), [], LIMITS)
+    assert (d.cmd, d.state, d.level) == ((0.0, 0.0), State.GOAL_REACHED, Level.OK)
+    assert d.reason.startswith('goal reached: 0.224 m <= goal_tolerance 0.250 m')
+    assert precheck((0.2, 0.2), [], LIMITS) is None
+    assert decide(make_plan((0.2, 0.1)), (0.2, 0.2), [], LIMITS).state == State.DRIVING
+
+
+def test_non_finite_goal_is_an_error():
+    d = precheck((math.nan, 1.0), [], LIMITS)
+    assert d.cmd == (0.0, 0.0) and d.level == Level.ERROR
+
+
+# ------------------------------------------------------------------------------ from the plan
+def test_history_not_full_holds_still():
+    d = from_plan(make_plan((0.2, 0.4), history_full=False), LIMITS)
+    assert (d.cmd, d.state, d.level) == ((0.0, 0.0), State.HISTORY_FILLING, Level.OK)
+
+
+def test_stopped_plan_turns_in_place_without_forward_motion():
+    # the policy's stop turn: v = 0, w = -0.75 rad/s; a v in the cmd is ignored anyway
+    d = from_plan(make_plan((0.0, -0.75), risky=True, stopped=True), LIMITS)
+    assert d.cmd == (0.0, -0.75) and d.state == State.BLOCKED and d.level == Level.WARN
+    assert 'no feasible correction' in d.reason and '-0.75 rad/s' in d.reason
+    d = from_plan(make_plan((0.25, 4.0), risky=True, stopped=True), LIMITS)
+    assert d.cmd == (0.0, 1.5)  # v dropped, w clamped to 1.5 rad/s
+
+
+def test_stopped_is_read_from_the_plan_not_re_derived():
+    # risky, uncorrected but not stopped (correction off): it drives, state risky
+    off = ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5, use_correction=False)
+    d = from_plan(make_plan((0.2, 0.1), risky=True), off)
+    assert d.cmd == (0.2, 0.1) and d.state == State.RISKY and d.level == Level.OK
+    assert 'use_correction false' in d.reason
+
+
+@pytest.mark.parametrize('cmd', [(math.nan, 0.1), (0.1, math.inf), (-math.inf, math.nan)])
+def test_non_finite_command_is_zero_with_an_error(cmd):
+    d = from_plan(make_plan(cmd), LIMITS)
+    assert (d.cmd, d.state, d.level) == ((0.0, 0.0), State.POLICY_ERROR, Level.ERROR)
+    assert 'non-finite' in d.reason
+
+
+def test_command_is_clamped_to_the_limits():
+    assert from_plan(make_plan((0.5, -2.0)), LIMITS).cmd == (0.3, -1.5)
+    assert from_plan(make_plan((-0.4, 2.0)), LIMITS).cmd == (-0.3, 1.5)
+    d = from_plan(make_plan((0.12, 0.34)), LIMITS)  # within the limits: unchanged
+    assert (d.cmd, d.state, d.level) == ((0.12, 0.34), State.DRIVING, Level.OK)
+
+
+def test_corrected_plan_drives_and_says_by_how_much():
+    d = from_plan(make_plan((0.2, 0.6), risky=True, correction_deg=-10.0), LIMITS)
+    assert (d.cmd, d.state, d.level) == ((0.2, 0.6), State.CORRECTING, Level.OK)
+    assert d.reason == 'risky plan corrected by -10 deg'
+
+
+def test_policy_error_and_a_missing_plan_stop_with_an_error():
+    d = decide(None, FAR, [], LIMITS, policy_error='Policy.step failed: boom')
+    assert (d.cmd, d.state, d.level) == ((0.0, 0.0), State.POLICY_ERROR, Level.ERROR)
+    assert d.reason == 'Policy.step failed: boom'
+    assert decide(None, FAR, [], LIMITS).level == Level.ERROR
+    # but a stop that needs no plan still wins (and says what it is)
+    assert decide(None, None, [], LIMITS, policy_error='x').state == State.WAITING_FOR_GOAL
+
+
+def test_plan_and_decide_steps_only_when_a_plan_is_needed():
+    calls = []
+
+    def step(**kwargs):
+        calls.append(kwargs)
+        return make_plan((0.1, 0.2))
+
+    decision, plan = plan_and_decide(step, (0.1, 0.0), [], LIMITS)
+    assert decision.state == State.GOAL_REACHED and plan is None and not calls
+    decision, plan = plan_and_decide(step, FAR, ['odom missing'], LIMITS)
+    assert decision.state == State.INPUTS_BAD and plan is None and not calls
+    decision, plan = plan_and_decide(step, FAR, [], LIMITS)
+    assert decision.cmd == (0.1, 0.2) and plan is not None
+    assert calls == [
+        {
+            'use_correction': True,
+            'risk_threshold': 0.5,
+            'correction_threshold': None,
+            'max_linear_speed': 0.3,
+            'max_angular_speed': 1.5,
+        }
+    ]
+
+
+def test_settings_are_checked():
+    with pytest.raises(ValueError, match='max_linear_speed'):
+        ControlSettings(max_linear_speed=0.0, max_angular_speed=1.0)
+    with pytest.raises(ValueError, match='max_angular_speed'):
+        ControlSettings(max_linear_speed=1.0, max_angular_speed=math.nan)
+    with pytest.raises(ValueError, match='goal_tolerance_m'):
+        ControlSettings(max_linear_speed=1.0, max_angular_speed=1.0, goal_tolerance_m=-1.0)
+
+
+# ------------------------------------------------------------------------------ node == evaluation
+def _node_settings(robot: str, **changes):
+    from ea_nav_ros.params import _descriptors, _profile_descriptors, settings_from_values
+
+    values = {name: default for name, (default, _) in _descriptors().items()}
+    values.update({name: d for name, (d, _) in _profile_descriptors(robot).items()})
+    values.update(robot=robot, goal=None, correction_threshold=0.5)
+    values.update(changes)
+    return settings_from_values(values)
+
+
+class ScriptedPolicy:
+    """Returns the next plan of a script and records every call."""
+
+    correction_threshold = 0.5
+
+    def __init__(self, plans) -> None:
+        self.plans = list(plans)
+        self.calls: list[tuple] = []
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, rgb, depth_m, goal_xy, embodiment, stamp_s, **kwargs):
+        self.calls.append((rgb.shape, depth_m.shape, tuple(goal_xy), embodiment, stamp_s, kwargs))
+        return self.plans.pop(0)
+
+
+def _frames(rng):
+    rgb = rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    depth = rng.uniform(0.3, 5.0, (64, 64)).astype(np.float32)
+    return rgb, depth
+
+
+def _run_both(make_policy, ticks, robot='turtlebot4'):
+    """Feed the node's tick_decision and PolicyController.act the same ticks
+    [(goal_base, seconds)]; returns (node decisions, eval commands, node policy, eval policy)."""
+    from ea_nav_core.embodiment import robot_profile
+    from ea_nav_core.evaluate.closed_loop import Observation
+    from ea_nav_core.evaluate.controllers import PolicyController
+    from ea_nav_ros.decision import tick_decision
+    from ea_nav_ros.sync import Frame, FramePair
+
+    node_policy, eval_policy = make_policy(), make_policy()
+    # the node's correction_threshold parameter defaults to the policy's (checkpoint's) tau
+    settings = _node_settings(robot, correction_threshold=node_policy.correction_threshold)
+    profile = robot_profile(robot)
+    controller = PolicyController(eval_policy, profile, True, 'ours')
+    controller.reset()
+    rng = np.random.default_rng(0)
+    node_out, eval_out = [], []
+    for goal, t_s in ticks:
+        stamp_ns = round(t_s * 1e9)
+        rgb, depth = _frames(rng)
+        pair = FramePair(Frame(stamp_ns, 0, rgb), Frame(stamp_ns, 0, depth))
+        goal = np.asarray(goal, np.float32)
+        decision, _ = tick_decision(node_policy, pair, goal, [], settings)
+        node_out.append(decision)
+        obs = Observation(rgb, depth, goal, stamp_ns * 1e-9, (0.0, 0.0, 0.0), None)
+        eval_out.append((controller.act(obs), controller.last_decision))
+    return node_out, eval_out, node_policy, eval_policy
+
+
+def test_node_and_evaluation_send_the_same_commands_for_the_same_plans():
+    script = [
+        make_plan((0.2, 0.1), history_full=False),  # history filling -> hold
+        make_plan((0.5, 0.3)),  # v clamped to 0.31 m/s (turtlebot4)
+        make_plan((0.0, -0.95), risky=True, stopped=True),  # turn in place
+        make_plan((0.1, 3.0), risky=True, correction_deg=15.0),  # w clamped to 1.9 rad/s
+        make_plan((math.nan, 0.2)),  # non-finite -> zero, ERROR
+        make_plan((0.25, -0.2)),
+    ]
+    ticks = [(FAR, 0.1 * i) for i in range(5)]
+    ticks += [((0.1, 0.05), 0.5)]  # goal reached: no step on either side
+    ticks += [((2.0, 1.0), 0.6)]
+    node_out, eval_out, node_policy, eval_policy = _run_both(lambda: ScriptedPolicy(script), ticks)
+    expected = [
+        ((0.0, 0.0), 'history_filling'),
+        ((0.31, 0.3), 'driving'),
+        ((0.0, -0.95), 'blocked'),
+        ((0.1, 1.9), 'correcting'),
+        ((0.0, 0.0), 'policy_error'),
+        ((0.0, 0.0), 'goal_reached'),
+        ((0.25, -0.2), 'driving'),
+    ]
+    assert [(d.cmd, d.state) for d in node_out] == expected
+    assert [cmd for cmd, _ in eval_out] == [d.cmd for d in node_out]
+    assert [d for _, d in eval_out] == node_out  # same state, level and reason too
+    # both asked the policy the same questions; tau: the node passes its parameter (default:
+    # the policy's own), the evaluation None (the policy's own)
+    assert len(node_policy.calls) == len(eval_policy.calls) == 6
+    for node_call, eval_call in zip(node_policy.calls, eval_policy.calls, strict=True):
+        node_kw, eval_kw = dict(node_call[-1]), dict(eval_call[-1])
+        assert node_kw.pop('correction_threshold') == ScriptedPolicy.correction_threshold
+        assert eval_kw.pop('correction_threshold') is None
+        assert node_kw == eval_kw
+        assert node_call[:-1] == eval_call[:-1]
+
+
+def test_node_and_evaluation_agree_on_the_shipped_policy():
+    from ea_nav_core.policy import Policy
+
+    checkpoint = ROOT / 'ea_nav_core' / 'checkpoints' / 'ea_nav_tiny.safetensors'
+    ticks = [(FAR, 100.0 + 0.1 * i) for i in range(10)]
+    node_out, eval_out, _, _ = _run_both(lambda: Policy.load(checkpoint), ticks)
+    # k = 4 frames 0.2 s apart: the first 6 ticks (0.0 .. 0.5 s) hold still
+    assert [d.state for d in node_out[:6]] == ['history_filling'] * 6
+    assert all(d.state != 'history_filling' for d in node_out[6:])
+    for node_d, (cmd, eval_d) in zip(node_out, eval_out, strict=True):
+        assert cmd == pytest.approx(node_d.cmd, abs=1e-6)
+        assert eval_d.state == node_d.state and eval_d.level == node_d.level
+        assert all(math.isfinite(c) for c in cmd)
+        assert abs(cmd[0]) <= 0.31 and abs(cmd[1]) <= 1.9
+
+
+# ------------------------------------------------------------------------ correction_mode
+def test_correction_mode_is_passed_to_the_policy_only_when_not_the_default():
+    assert 'correction_mode' not in LIMITS.policy_kwargs()
+    stop_only = ControlSettings(
+        max_linear_speed=0.3, max_angular_speed=1.5, correction_mode='stop_only'
+    )
+    assert stop_only.policy_kwargs()['correction_mode'] == 'stop_only'
+    with pytest.raises(ValueError, match='correction_mode'):
+        ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5, correction_mode='x')
+
+
+def test_policy_controller_threads_stop_only_through_to_the_step():
+    from ea_nav_core.embodiment import robot_profile
+    from ea_nav_core.evaluate.closed_loop import Observation
+    from ea_nav_core.evaluate.controllers import PolicyController
+
+    policy = ScriptedPolicy([make_plan((0.0, 0.5), risky=True, stopped=True)])
+    ctrl = PolicyController(
+        policy, robot_profile('turtlebot4'), True, 'stop', correction_mode='stop_only'
+    )
+    rgb, depth = _frames(np.random.default_rng(0))
+    obs = Observation(rgb, depth, FAR, 0.0, (0.0, 0.0, 0.0), None)
+    assert ctrl.act(obs) == (0.0, 0.5)
+    assert ctrl.last_decision.state == State.BLOCKED
+    assert policy.calls[0][-1]['correction_mode'] == 'stop_only'
