@@ -56,7 +56,7 @@ class RebuildConfig:
     action_dim_weights: list[float] = field(default_factory=lambda: [1.0, 1.0, 12.0])
     batch_size: int = 64
     stage1_steps: int = 2500
-    dagger_rounds: int = 1
+    dagger_rounds: int = 2
     dagger_episodes: int = 200
     dagger_beta0: float = 0.5
     dagger_steps: int = 800
