@@ -25,3 +25,6 @@ if [ ! -f "$pkg_stamp" ] || [ "$(cat "$pkg_stamp")" != "$want_pkg" ]; then
   fi
   echo "$want_pkg" > "$pkg_stamp"
 fi
+# Byte-compile the package once: the node tests start the node as a fresh process, and on a
+# fresh clone its first start otherwise compiles every module inside their liveness waits.
+.venv/bin/python -m compileall -q ea_nav_core ea_nav_ros msg_adapters >/dev/null

@@ -63,7 +63,7 @@ def test_the_shipped_checkpoint_starts_and_ticks():
             assert len(driver.commands) >= 5
             assert all(abs(v) <= 0.22 + 1e-9 for _, v, _ in driver.commands)  # TurtleBot 3
             proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=10.0)
+            _, err = proc.communicate(timeout=30.0)
             assert proc.returncode == 0, err[-2000:]
     finally:
         if proc.poll() is None:
@@ -92,7 +92,7 @@ def test_config_yaml_loads_drives_and_sigint_sends_a_final_zero(config, untraine
             assert client.wait_for_services(timeout_sec=30.0), 'node process did not come up'
             names = sorted(expected)
             future = client.get_parameters(names)
-            assert wait_for(future.done, 5.0)
+            assert wait_for(future.done, 20.0)
             got = {}
             for name, value in zip(names, future.result().values, strict=True):
                 got[name] = {
@@ -113,7 +113,7 @@ def test_config_yaml_loads_drives_and_sigint_sends_a_final_zero(config, untraine
             )
             t_sigint = time.monotonic()
             proc.send_signal(signal.SIGINT)
-            out, err = proc.communicate(timeout=10.0)
+            out, err = proc.communicate(timeout=30.0)
             assert proc.returncode == 0, err[-2000:]
             assert wait_for(lambda: driver.commands_since(t_sigint), 2.0)
             assert driver.commands[-1][1:] == (0.0, 0.0), 'last command after SIGINT not zero'
