@@ -45,7 +45,14 @@ from ea_nav_core.sim.expert import Expert
 from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
 from ea_nav_core.sim.worlds import WORLD_KINDS, World, make_world, route_taken
 
-__all__ = ['EpisodeSpec', 'episode_spec', 'rollout_expert', 'generate_episodes', 'main']
+__all__ = [
+    'EpisodeSpec',
+    'episode_spec',
+    'spec_world',
+    'rollout_expert',
+    'generate_episodes',
+    'main',
+]
 
 DEFAULT_KINDS = ('easy', 'hard', 'indoor', 'gap')
 
@@ -83,6 +90,14 @@ def episode_spec(
     if random_heading_prob > 0 and rng.random() < random_heading_prob:
         start_yaw = float(rng.uniform(-math.pi, math.pi))
     return EpisodeSpec(index, kind, world_seed, body, start_yaw)
+
+
+def spec_world(spec: EpisodeSpec) -> World:
+    """The world of ``spec``, started at its drawn heading when it has one."""
+    world = make_world(spec.kind, spec.world_seed)
+    if spec.start_yaw_rad is not None:
+        world = dataclasses.replace(world, start=(*world.start[:2], spec.start_yaw_rad))
+    return world
 
 
 def rollout_expert(
@@ -143,9 +158,7 @@ def rollout_expert(
 
 def _write_episode(args) -> tuple[str, bool, bool]:
     path, spec, image_size, frame_every, max_steps, camera_kwargs, drift = args
-    world = make_world(spec.kind, spec.world_seed)
-    if spec.start_yaw_rad is not None:
-        world = dataclasses.replace(world, start=(*world.start[:2], spec.start_yaw_rad))
+    world = spec_world(spec)
     camera = CameraConfig(image_size, image_size, **camera_kwargs)
     body = spec.body
     seed = spec.world_seed

@@ -46,19 +46,16 @@ def _worker_init(checkpoint: str, threads: int) -> None:
 
 def dagger_episode(policy, spec, beta: float, image_size: int, seed: int) -> dict[str, np.ndarray]:
     """Arrays of one DAgger episode of ``spec`` (an ``episodes.EpisodeSpec``)."""
-    import dataclasses
-
     from ea_nav_core.evaluate.closed_loop import Observation, step_limit
     from ea_nav_core.evaluate.controllers import PolicyController
     from ea_nav_core.frames import odom_to_base
     from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
+    from ea_nav_core.sim.episodes import spec_world
     from ea_nav_core.sim.expert import PathPlanner, expert_plan
     from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
-    from ea_nav_core.sim.worlds import make_world, route_taken
+    from ea_nav_core.sim.worlds import route_taken
 
-    world = make_world(spec.kind, spec.world_seed)
-    if spec.start_yaw_rad is not None:
-        world = dataclasses.replace(world, start=(*world.start[:2], spec.start_yaw_rad))
+    world = spec_world(spec)
     body = spec.body
     camera = CameraConfig(image_size, image_size)
     sim = Simulator(world, body, camera, seed=seed)
