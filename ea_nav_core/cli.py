@@ -132,6 +132,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
     from ea_nav_core.evaluate.config import EvalConfig
     from ea_nav_core.train.config import TrainConfig
     from ea_nav_core.train.rebuild import RebuildConfig
@@ -184,7 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
         '--train-data', nargs='*', default=[], help='training dirs: their worlds are dropped'
     )
     cal.add_argument('--frame-stride', type=int, default=3, help='every n-th frame')
-    cal.add_argument('--risk-threshold', type=float, default=0.5, help='high-risk, m')
+    cal.add_argument(
+        '--risk-threshold', type=float, default=DEFAULT_RISK_THRESHOLD_M, help='high-risk, m'
+    )
     cal.add_argument('--max-mda-deg', type=float, default=15.0, help='MDA bound, deg')
     cal.add_argument('--seed', type=int, default=0)
     cal.add_argument('--report', default=None, help='Markdown file for the sweep table')

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ea_nav_core.embodiment import Embodiment
+from ea_nav_core.frames import points_in_poses
 from ea_nav_core.geometry import _obstacles, footprint_sdf
 from ea_nav_core.occupancy import OccupancyGrid, clearance_field
 
@@ -110,9 +111,7 @@ class FootprintChecker:
             idx = np.where(beyond, n_obs, idx)
             p = poses[todo]
             o = pad[idx]  # (n, k, 2)
-            c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
-            dx, dy = o[..., 0] - p[:, 0, None], o[..., 1] - p[:, 1, None]
-            local = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+            local = points_in_poses(o, p)
             sdf = footprint_sdf(local, self.half_length_m, self.half_width_m)
             sdf = np.where(np.isfinite(dist), sdf, np.inf)
             out[todo] = sdf.min(axis=1)
@@ -135,9 +134,7 @@ class FootprintChecker:
         dist, idx = self._tree.query(p[:, :2], k=k)
         dist, idx = dist.reshape(len(p), k), idx.reshape(len(p), k)
         o = self.obstacles[idx]  # (N, k, 2)
-        c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
-        dx, dy = o[..., 0] - p[:, 0, None], o[..., 1] - p[:, 1, None]
-        local = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+        local = points_in_poses(o, p)
         best = footprint_sdf(local, self.half_length_m, self.half_width_m).min(axis=1)
         radius = best + self.circum_m + 1e-9
         more = dist[:, -1] < radius
@@ -259,9 +256,7 @@ class FootprintChecker:
         dist, idx = dist.reshape(len(poses), kk), idx.reshape(len(poses), kk)
         found = np.isfinite(dist)
         o = self._padded[np.where(found, idx, len(self.obstacles))]
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        dx, dy = o[..., 0] - poses[:, 0, None], o[..., 1] - poses[:, 1, None]
-        local = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+        local = points_in_poses(o, poses)
         sdf = np.where(found, footprint_sdf(local, self.half_length_m, self.half_width_m), np.inf)
         saturated = found[:, -1] if kk < len(self.obstacles) else np.zeros(len(poses), bool)
         return sdf.min(axis=1), saturated

@@ -22,6 +22,7 @@ from msg_adapters.poses import quaternion_to_yaw, yaw_to_quaternion
 __all__ = [
     'base_to_odom',
     'odom_to_base',
+    'points_in_poses',
     'quaternion_to_yaw',
     'wrap_angle',
     'yaw_to_quaternion',
@@ -54,3 +55,16 @@ def base_to_odom(points_base_xy, pose_odom) -> np.ndarray:
     p = np.asarray(points_base_xy, dtype=np.float64)
     px, py = p[..., 0], p[..., 1]
     return np.stack([x + c * px - s * py, y + s * px + c * py], axis=-1)
+
+
+def points_in_poses(points_odom_xy, poses_odom) -> np.ndarray:
+    """Batched :func:`odom_to_base`: points (N, K, 2) (or (K, 2), shared by every pose) [m] in
+    odom, each row expressed in the base frame of its own pose of (N, 3) ``poses_odom``.
+    Returns float64 (N, K, 2)."""
+    p = np.asarray(poses_odom, dtype=np.float64).reshape(-1, 3)
+    o = np.asarray(points_odom_xy, dtype=np.float64)
+    if o.ndim == 2:
+        o = o[None]
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    dx, dy = o[..., 0] - p[:, 0, None], o[..., 1] - p[:, 1, None]
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ea_nav_core.embodiment import Embodiment
-from ea_nav_core.frames import wrap_angle
+from ea_nav_core.frames import points_in_poses, wrap_angle
 from ea_nav_core.ground import fit_ground_ransac, ground_height, height_above_ground
 from ea_nav_core.occupancy import OccupancyGrid, clearance_field, dedupe_points
 from ea_nav_core.pointcloud import (
@@ -115,10 +115,7 @@ def pose_clearance(
     step = max(1, _CHUNK // len(obstacles))
     for start in range(0, len(poses), step):  # blocks of poses, not single points
         p = poses[start : start + step]
-        c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
-        dx = obstacles[None, :, 0] - p[:, 0, None]  # (n, M)
-        dy = obstacles[None, :, 1] - p[:, 1, None]
-        local = np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1)
+        local = points_in_poses(obstacles, p)  # (n, M, 2)
         out[start : start + step] = footprint_sdf(local, half_length_m, half_width_m).min(1)
     return out
 

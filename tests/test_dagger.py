@@ -159,6 +159,14 @@ def test_dagger_episode_with_the_expert_driving_follows_its_own_labels():
     err = np.hypot(*(data['label_poses'][: n - 2, 0, :2] - data['pose'][2:, :2]).T)
     assert np.median(err) < 0.02
     assert bool(data['success'])
+    # the same per-episode fields as an expert episode of the same spec (one metadata builder)
+    from ea_nav_core.sim.camera import CameraConfig
+    from ea_nav_core.sim.episodes import episode_metadata, spec_world
+
+    meta = episode_metadata(spec_world(spec), spec, CameraConfig(32, 32), 0.1)
+    assert set(meta) <= set(data)
+    np.testing.assert_allclose(data['limits'], meta['limits'])
+    np.testing.assert_array_equal(data['obstacles'], meta['obstacles'])
 
 
 def test_episode_spec_random_heading_only_when_asked():

@@ -73,3 +73,17 @@ def test_yaw_quaternion_worked_by_hand():
         assert frames.quaternion_to_yaw(*frames.yaw_to_quaternion(yaw)) == pytest.approx(yaw)
     with pytest.raises(ValueError, match='not a unit quaternion'):
         frames.quaternion_to_yaw(0.0, 0.0, 0.0, 0.0)
+
+
+def test_points_in_poses_matches_odom_to_base_per_pose():
+    from ea_nav_core.frames import odom_to_base, points_in_poses
+
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.normal(size=(5, 2)) * 3, rng.uniform(-4, 4, 5)])
+    own = rng.normal(size=(5, 7, 2)) * 2  # each pose its own points
+    shared = rng.normal(size=(7, 2))  # one set for all
+    got_own, got_shared = points_in_poses(own, poses), points_in_poses(shared, poses)
+    assert got_own.shape == got_shared.shape == (5, 7, 2)
+    for i, pose in enumerate(poses):
+        np.testing.assert_allclose(got_own[i], odom_to_base(own[i], pose), atol=1e-12)
+        np.testing.assert_allclose(got_shared[i], odom_to_base(shared, pose), atol=1e-12)

@@ -12,6 +12,8 @@ import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
+
 __all__ = ['EANavConfig', 'NUM_CORRECTION_BINS', 'RGB_ENCODERS', 'DEPTH_ENCODERS']
 
 NUM_CORRECTION_BINS = 19  # -45..45 deg every 5 deg (ea_nav_core.correction.BINS_DEG)
@@ -58,7 +60,7 @@ class EANavConfig:
     use_embodiment_token: bool = True  # False: a learned constant replaces z_m (m-free ablation)
     # --- risk and correction -------------------------------------------------------------------
     num_bins: int = NUM_CORRECTION_BINS
-    risk_threshold_m: float = 0.5  # delta_s
+    risk_threshold_m: float = DEFAULT_RISK_THRESHOLD_M  # delta_s
     # --- normalisation constants (copied into buffers; they travel with the weights) -----------
     rgb_mean: tuple[float, float, float] = (0.485, 0.456, 0.406)  # ImageNet, DINOv3 and timm
     rgb_std: tuple[float, float, float] = (0.229, 0.224, 0.225)

@@ -50,6 +50,8 @@ __all__ = [
     'episode_spec',
     'spec_world',
     'rollout_expert',
+    'episode_metadata',
+    'write_npz_atomic',
     'generate_episodes',
     'main',
 ]
@@ -156,17 +158,14 @@ def rollout_expert(
     return out
 
 
-def _write_episode(args) -> tuple[str, bool, bool]:
-    path, spec, image_size, frame_every, max_steps, camera_kwargs, drift = args
-    world = spec_world(spec)
-    camera = CameraConfig(image_size, image_size, **camera_kwargs)
+def episode_metadata(world, spec, camera: CameraConfig, frame_dt_s: float) -> dict:
+    """The per-episode fields every episode file carries besides its frames (expert or DAgger):
+    goal, body, limits, camera, timing, world identity and boxes."""
     body = spec.body
-    seed = spec.world_seed
-    data = rollout_expert(world, body, camera, max_steps, frame_every, drift, seed)
-    data.update(
-        goal_odom=np.array(world.goal, np.float32),
-        embodiment=body.embodiment.as_vector(),
-        limits=np.array(
+    return {
+        'goal_odom': np.array(world.goal, np.float32),
+        'embodiment': body.embodiment.as_vector(),
+        'limits': np.array(
             [
                 body.max_linear_speed,
                 body.max_angular_speed,
@@ -175,22 +174,35 @@ def _write_episode(args) -> tuple[str, bool, bool]:
             ],
             np.float32,
         ),
-        intrinsics=intrinsics_matrix(camera),
-        hfov_deg=np.float32(camera.hfov_deg),
-        camera_height=np.float32(body.camera_height),
-        camera_pitch_rad=np.float32(math.radians(body.camera_pitch_deg)),
-        camera_forward_m=np.float32(body.embodiment.length / 2.0),
-        dt=np.float32(CONTROL_DT_S),
-        frame_dt=np.float32(CONTROL_DT_S * frame_every),
-        world_kind=np.str_(spec.kind),
-        world_seed=np.int64(spec.world_seed),
-        category=np.str_(body.name),
-        obstacles=world.obstacle_array(),
-    )
+        'intrinsics': intrinsics_matrix(camera),
+        'hfov_deg': np.float32(camera.hfov_deg),
+        'camera_height': np.float32(body.camera_height),
+        'camera_pitch_rad': np.float32(math.radians(body.camera_pitch_deg)),
+        'camera_forward_m': np.float32(body.embodiment.length / 2.0),
+        'dt': np.float32(CONTROL_DT_S),
+        'frame_dt': np.float32(frame_dt_s),
+        'world_kind': np.str_(spec.kind),
+        'world_seed': np.int64(spec.world_seed),
+        'category': np.str_(body.name),
+        'obstacles': world.obstacle_array(),
+    }
+
+
+def write_npz_atomic(path: Path, data: dict) -> None:
+    """``np.savez_compressed`` to a temporary name, then rename: never a half-written file."""
     tmp = path.with_name(path.name + '.tmp')
     with open(tmp, 'wb') as f:
         np.savez_compressed(f, **data)
     os.replace(tmp, path)
+
+
+def _write_episode(args) -> tuple[str, bool, bool]:
+    path, spec, image_size, frame_every, max_steps, camera_kwargs, drift = args
+    world = spec_world(spec)
+    camera = CameraConfig(image_size, image_size, **camera_kwargs)
+    data = rollout_expert(world, spec.body, camera, max_steps, frame_every, drift, spec.world_seed)
+    data.update(episode_metadata(world, spec, camera, CONTROL_DT_S * frame_every))
+    write_npz_atomic(path, data)
     return str(path), bool(data['success']), bool(data['collided'])
 
 

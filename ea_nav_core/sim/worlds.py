@@ -32,6 +32,8 @@ __all__ = [
     'World',
     'make_world',
     'height_class',
+    'steps_over',
+    'passes_under',
     'relevant_obstacles',
     'route_taken',
     'point_in_polygon',
@@ -143,14 +145,24 @@ class World:
         return np.stack([b.as_row() for b in self.obstacles])
 
 
+def steps_over(top_m, embodiment: Embodiment):
+    """True where a box whose top is at ``top_m`` (scalar or array) is driven over (<= P_max)."""
+    return np.asarray(top_m) <= embodiment.max_traversable_height + HEIGHT_TOLERANCE_M
+
+
+def passes_under(bottom_m, embodiment: Embodiment):
+    """True where a box whose bottom is at ``bottom_m`` is passed under (>= body height)."""
+    return np.asarray(bottom_m) >= embodiment.height - HEIGHT_TOLERANCE_M
+
+
 def height_class(box: Box, embodiment: Embodiment) -> str:
     """'traversable' (top <= P_max), 'overhead' (bottom >= body height) or 'obstacle'.
 
     Comparisons allow ``HEIGHT_TOLERANCE_M`` so that a box built as 0.6 - 0.2 counts as 0.4.
     """
-    if box.z_top <= embodiment.max_traversable_height + HEIGHT_TOLERANCE_M:
+    if steps_over(box.z_top, embodiment):
         return 'traversable'
-    if box.z_bottom >= embodiment.height - HEIGHT_TOLERANCE_M:
+    if passes_under(box.z_bottom, embodiment):
         return 'overhead'
     return 'obstacle'
 

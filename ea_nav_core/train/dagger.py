@@ -23,8 +23,6 @@ written atomically, existing files are kept (a killed round resumes).
 
 from __future__ import annotations
 
-import math
-import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -49,8 +47,8 @@ def dagger_episode(policy, spec, beta: float, image_size: int, seed: int) -> dic
     from ea_nav_core.evaluate.closed_loop import Observation, step_limit
     from ea_nav_core.evaluate.controllers import PolicyController
     from ea_nav_core.frames import odom_to_base
-    from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
-    from ea_nav_core.sim.episodes import spec_world
+    from ea_nav_core.sim.camera import CameraConfig
+    from ea_nav_core.sim.episodes import episode_metadata, spec_world
     from ea_nav_core.sim.expert import PathPlanner, expert_plan
     from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
     from ea_nav_core.sim.worlds import route_taken
@@ -91,39 +89,26 @@ def dagger_episode(policy, spec, beta: float, image_size: int, seed: int) -> dic
         if result.collided or result.arrived:
             break
     n = len(rows['pose'])
-    e = body.embodiment
     return {
         'rgb': np.stack(rows['rgb']) if n else np.zeros((0, image_size, image_size, 3), np.uint8),
         'depth': np.stack(rows['depth']) if n else np.zeros((0, image_size, image_size)),
         'pose': np.array(rows['pose'], np.float32).reshape(n, 3),
         'action': np.array(rows['action'], np.float32).reshape(n, 2),
         'label_poses': np.array(rows['label'], np.float32).reshape(n, cfg.horizon, 3),
-        'goal_odom': np.array(world.goal, np.float32),
-        'embodiment': e.as_vector(),
-        'intrinsics': intrinsics_matrix(camera),
-        'camera_height': np.float32(body.camera_height),
-        'camera_pitch_rad': np.float32(math.radians(body.camera_pitch_deg)),
-        'camera_forward_m': np.float32(e.length / 2.0),
-        'dt': np.float32(CONTROL_DT_S),
-        'frame_dt': np.float32(CONTROL_DT_S),
-        'world_kind': np.str_(spec.kind),
-        'world_seed': np.int64(spec.world_seed),
-        'category': np.str_(body.name),
+        **episode_metadata(world, spec, camera, CONTROL_DT_S),
         'success': np.bool_(sim.arrived and sim.collision_count == 0),
         'collided': np.bool_(sim.collision_count > 0),
         'route': np.str_(route_taken(world, np.array(trail)) or ''),
-        'obstacles': world.obstacle_array(),
         'beta': np.float32(beta),
     }
 
 
 def _write(job) -> tuple[bool, bool, int]:
     path, spec, beta, image_size, seed = job
+    from ea_nav_core.sim.episodes import write_npz_atomic
+
     data = dagger_episode(_STATE['policy'], spec, beta, image_size, seed)
-    tmp = path.with_name(path.name + '.tmp')
-    with open(tmp, 'wb') as f:
-        np.savez_compressed(f, **data)
-    os.replace(tmp, path)
+    write_npz_atomic(path, data)
     return bool(data['success']), bool(data['collided']), len(data['pose'])
 
 

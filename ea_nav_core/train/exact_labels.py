@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ea_nav_core.frames import odom_to_base
+from ea_nav_core.sim.worlds import passes_under, steps_over
 from ea_nav_core.train.records import EpisodeRecord
 from ea_nav_core.train.risk_labels import RiskLabels
 from ea_nav_core.train.samples import SampleTiming, plan_waypoints
@@ -27,17 +28,17 @@ __all__ = ['relevant_box_rows', 'box_outline_points', 'exact_frame_labels', 'bui
 
 OUTLINE_SPACING_M = 0.02  # below the 5 cm the expert plans at
 CROP_RADIUS_M = 7.0  # outline points farther than this from the robot are dropped
-HEIGHT_TOLERANCE_M = 1e-6
 _MIN_PLAN_M = 0.05
 
 
 def relevant_box_rows(obstacles: np.ndarray, embodiment) -> np.ndarray:
-    """Rows [cx, cy, cz, hx, hy, hz, yaw, pattern] of the boxes the body can hit."""
+    """Rows [cx, cy, cz, hx, hy, hz, yaw, pattern] of the boxes the body can hit.
+
+    The rule of ``sim.worlds.height_class`` on ``World.obstacle_array`` rows.
+    """
     o = np.asarray(obstacles, np.float64).reshape(-1, 8)
     bottom, top = o[:, 2] - o[:, 5], o[:, 2] + o[:, 5]
-    step_over = top <= embodiment.max_traversable_height + HEIGHT_TOLERANCE_M
-    pass_under = bottom >= embodiment.height - HEIGHT_TOLERANCE_M
-    return o[~step_over & ~pass_under]
+    return o[~steps_over(top, embodiment) & ~passes_under(bottom, embodiment)]
 
 
 def box_outline_points(rows: np.ndarray, spacing_m: float = OUTLINE_SPACING_M) -> np.ndarray:

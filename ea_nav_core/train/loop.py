@@ -122,7 +122,7 @@ def load_training_set(cfg: TrainConfig, model_cfg, rank: int = 0):
         risk_labels=labels,
         risk_fraction=cfg.risk_fraction if cfg.augment else 0.0,
         risk_frame_share=cfg.risk_frame_share if cfg.augment else 0.0,
-        risk_delta_m=float(model_cfg.risk_threshold_m),
+        risk_threshold_m=float(model_cfg.risk_threshold_m),
     )
     return ts, counts
 

@@ -61,6 +61,8 @@ class RebuildConfig:
     dagger_beta0: float = 0.5
     dagger_steps: int = 800
     dagger_lr_max: float = 5e-4  # rounds continue a trained model: half the stage 1 peak
+    # world kinds the DAgger rollouts draw from (default: the expert data's mix)
+    dagger_kinds: list[str] = field(default_factory=lambda: list(KIND_MIX))
     stage2_steps: int = 800
     label_stride: int = 10
     val_episodes: int = 24
@@ -68,13 +70,20 @@ class RebuildConfig:
     progress: bool = True
 
 
-def _log(out: Path, step: str, info: dict) -> None:
+def _log(out: Path, step: str, info: dict, did_work: bool = True) -> None:
+    """Record a step's result; a step resumed with nothing left to do keeps its first entry."""
     path = out / 'rebuild_log.json'
     log = json.loads(path.read_text()) if path.exists() else {}
+    if not did_work and step in log:
+        return
     log[step] = info
     tmp = path.with_suffix('.tmp')
     tmp.write_text(json.dumps(log, indent=2) + '\n')
     tmp.replace(path)
+
+
+def _trained(out_dir: Path) -> bool:
+    return (out_dir / 'model.safetensors').exists()
 
 
 def _train(
@@ -154,12 +163,16 @@ def rebuild(cfg: RebuildConfig) -> Path:
     (out / 'rebuild_config.json').write_text(json.dumps(asdict(cfg), indent=2) + '\n')
     expert = out / 'data' / 'expert'
     t0 = time.perf_counter()
+    had = len(list(expert.glob('episode_*.npz'))) >= cfg.expert_episodes
     _episodes(cfg, expert, cfg.expert_episodes, 100 + cfg.seed, cfg.random_heading_prob)
-    _log(out, 'data', {'episodes': cfg.expert_episodes, 'wall_s': time.perf_counter() - t0})
+    _log(out, 'data', {'episodes': cfg.expert_episodes, 'wall_s': time.perf_counter() - t0},
+         did_work=not had)  # fmt: skip
 
     t0 = time.perf_counter()
+    had = _trained(out / 'stage1')
     ckpt = _train(cfg, 'pretrain', out / 'stage1', [str(expert)], cfg.stage1_steps)
-    _log(out, 'stage1', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0})
+    _log(out, 'stage1', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
+         did_work=not had)  # fmt: skip
 
     data = [str(expert)]
     for r in range(1, cfg.dagger_rounds + 1):
@@ -170,7 +183,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
             ckpt,
             round_dir,
             cfg.dagger_episodes,
-            KIND_MIX,
+            tuple(cfg.dagger_kinds),
             ROBOT_MIX,
             seed=1000 * r + cfg.seed,
             beta=beta,
@@ -178,11 +191,14 @@ def rebuild(cfg: RebuildConfig) -> Path:
             progress=cfg.progress,
         )
         data.append(str(round_dir))
+        had = _trained(out / f'dagger_{r}') and counts['new'] == 0
         ckpt = _train(cfg, 'pretrain', out / f'dagger_{r}', data, cfg.dagger_steps, init_from=ckpt)
-        _log(out, f'dagger_{r}', {'beta': beta, 'rollouts': counts, 'checkpoint': ckpt,
-                                  'wall_s': time.perf_counter() - t0})  # fmt: skip
+        info = {'beta': beta, 'rollouts': counts, 'checkpoint': ckpt,
+                'wall_s': time.perf_counter() - t0}  # fmt: skip
+        _log(out, f'dagger_{r}', info, did_work=not had)
 
     t0 = time.perf_counter()
+    had = _trained(out / 'stage2')
     ckpt = _train(
         cfg,
         'finetune',
@@ -193,7 +209,8 @@ def rebuild(cfg: RebuildConfig) -> Path:
         exact_labels=True,
         label_stride=cfg.label_stride,
     )
-    _log(out, 'stage2', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0})
+    _log(out, 'stage2', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
+         did_work=not had)  # fmt: skip
 
     t0 = time.perf_counter()
     final = out / 'model.safetensors'

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
 from ea_nav_core.train.records import EpisodeRecord
 from ea_nav_core.train.risk_labels import RiskLabels
 from ea_nav_core.train.samples import SampleTiming, build_sample
@@ -43,7 +44,7 @@ class TrainingSet:
     hindsight_prob: float = 0.5
     risk_labels: RiskLabels | None = None
     risk_fraction: float = 0.5
-    risk_delta_m: float = 0.5  # Spatial Perception's high-risk threshold delta_s
+    risk_threshold_m: float = DEFAULT_RISK_THRESHOLD_M  # high-risk below this (paper: delta_s)
     risk_frame_share: float = 0.0  # share of a batch drawn from frames with risk samples
 
     def __post_init__(self) -> None:
@@ -116,7 +117,7 @@ class TrainingSet:
             s['traj'] = gt.waypoints.astype(np.float32)
             s['dist'] = gt.distances.astype(np.float32)
             s['dist_mask'] = np.float32(1.0)
-            if gt.distances.min() < self.risk_delta_m and gt.feasible.any():
+            if gt.distances.min() < self.risk_threshold_m and gt.feasible.any():
                 s['feasible'] = gt.feasible.astype(np.float32)
                 s['corr_mask'] = np.float32(1.0)
         if risks and rng.random() < self.risk_fraction:
