@@ -57,15 +57,15 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
 
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
+    from ea_nav_core.data.training_set import TrainingSet
     from ea_nav_core.embodiment import robot_profile
     from ea_nav_core.model import EANav, EANavConfig
     from ea_nav_core.policy import Policy
     from ea_nav_core.sim.episodes import generate_episodes
     from ea_nav_core.sim.expert import PathPlanner, expert_plan
     from ea_nav_core.sim.worlds import make_world
-    from ea_nav_core.train.loop import model_timing
-    from ea_nav_core.train.sim_dataset import load_sim_episodes
-    from ea_nav_core.train.training_set import TrainingSet
 
     print(f'machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, '
           f'{args.threads} thread(s), batch {args.batch}')  # fmt: skip

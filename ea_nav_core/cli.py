@@ -6,6 +6,7 @@
     ea-nav calibrate --checkpoint runs/finetune/model.safetensors --data data/val
     ea-nav eval --checkpoint runs/finetune/model.safetensors --out reports
     ea-nav rebuild --out-dir runs/rebuild   # the shipped checkpoint, end to end, resumable
+    ea-nav bag-info run.bag --bag-layout realsense_ros1   # what a bag offers for fine-tuning
 
 ``ea-nav train`` has one flag per field of ``ea_nav_core.train.config.TrainConfig``
 (``--out-dir``, ``--steps``, ``--no-augment``, ...); ``ea-nav eval`` one per field of
@@ -73,6 +74,8 @@ def _train(args: argparse.Namespace) -> int:
 
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     cfg = TrainConfig(**{k: v for k, v in vars(args).items() if k in names})
+    if cfg.dry_run:
+        return _print_bag_plans(cfg)
     summary = train(cfg)
     if summary.get('world_size', 1) == 1 or summary.get('rank', 0) == 0:
         print(
@@ -80,6 +83,29 @@ def _train(args: argparse.Namespace) -> int:
             f'{summary["steps_total"]} steps in {summary["wall_s"]:.0f} s -> {cfg.out_dir}'
         )
     return 0
+
+
+def _print_bag_plans(cfg) -> int:
+    """The dry run: what each bag of ``cfg.bags`` offers; 2 when one cannot be used."""
+    from ea_nav_core.data.bag_stream import plan_bag, sources_from_config
+
+    if not cfg.bags:
+        print('ea-nav: --dry-run looks at --bags; none given', file=sys.stderr)
+        return 2
+    bad = 0
+    for source in sources_from_config(cfg):
+        plan = plan_bag(source)
+        print('\n'.join(plan.lines()))
+        print(f'  body {source.embodiment}, camera mount {source.mount}')
+        bad += bool(plan.problems) or plan.usable_frames < 2
+    return 2 if bad else 0
+
+
+def _bag_info(args: argparse.Namespace) -> int:
+    from types import SimpleNamespace
+
+    cfg = SimpleNamespace(bag_category='bag', **vars(args))
+    return _print_bag_plans(cfg)
 
 
 def _rebuild(args: argparse.Namespace) -> int:
@@ -166,6 +192,18 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser('train', help='stage 1 (pretrain) or stage 2 (finetune)')
     _add_dataclass_flags(tr, TrainConfig)
     tr.set_defaults(func=_train)
+
+    info = sub.add_parser(
+        'bag-info', help='what each bag offers for fine-tuning (the dry run of train --bags)'
+    )
+    info.add_argument('bags', nargs='+', help='bags: ROS 1 .bag, rosbag2 dir, .mcap, .db3')
+    info.add_argument('--bag-topic', nargs='*', default=[], help='ROLE=TOPIC entries')
+    info.add_argument('--bag-topics-yaml', default='', help='YAML "topics: {role: topic}"')
+    info.add_argument('--bag-layout', default='', help='public layout (bagtools.layouts)')
+    info.add_argument('--bag-embodiment', nargs='*', default=[], help='preset or L,W,H,P_max')
+    info.add_argument('--bag-mount', nargs='*', default=[], help="'tf' or H,PITCH_DEG[,FWD]")
+    info.add_argument('--bag-intrinsics', default='', help='fx,fy,cx,cy when no camera info')
+    info.set_defaults(func=_bag_info)
 
     rb = sub.add_parser(
         'rebuild', help='the shipped checkpoint end to end: data, stage 1, DAgger, stage 2, tau'

@@ -1,10 +1,21 @@
 """ea-nav-replay: drive the real ea_nav node from a recording and record what it publishes.
 
-``ea-nav-replay IN --out OUT [--params FILE] [--realtime] [--json FILE] [--ros-args ...]``
+``ea-nav-replay IN --out OUT [--params-file FILE] [--rgb-topic T] [--depth-topic T]
+[--info-topic T] [--odom-topic T] [--goal-topic T] [--topic ROLE=T ...] [--topics-yaml FILE]
+[--realtime] [--json FILE] [--ros-args ...]``
 
-IN is a rosbag2 directory or a bare ``.mcap``. The bag's messages are converted to rclpy
-messages (``ea_nav_ros.cdr``) and published on their own topics through DDS, on the recording's
-clock (/clock, the node runs with ``use_sim_time``). The node runs in this process in its own
+IN is anything ``msg_adapters.bags.open_bag`` reads: a rosbag2 directory (MCAP or sqlite3), a
+bare ``.mcap``/``.db3``, a ROS 1 ``.bag`` (or a directory of split ``.bag`` files). Every
+message of the bag is read (so damage anywhere is found), but only the topics that feed one of
+the node's inputs are typed: a topic of a type nobody here has installed (``tf2_msgs``, a
+custom message) is read as bytes and skipped. The role flags map a bag topic onto a node input
+(``--rgb-topic /oakd/rgb/image_raw``; an RGB topic of type CompressedImage switches the node to
+``rgb_compressed``); ``--topic ROLE=TOPIC`` and ``--topics-yaml`` are the same as for training
+(``msg_adapters.bag_topics``). The used messages are converted to rclpy messages
+(``ea_nav_ros.cdr``; ROS 1 messages to their Jazzy types first) and published under the node's
+names through DDS, on the recording's clock (/clock, the node runs with ``use_sim_time``).
+Before it starts, the replay says which of the node's inputs the bag lacks and which of its
+topics look like camera topics under other names. The node runs in this process in its own
 MultiThreadedExecutor thread; a second node publishes the bag and records the node's outputs
 (cmd_vel, ~/plan, ~/markers, /diagnostics), which are written to OUT (rosbag2 MCAP) at the sim
 time they were published. A summary (ticks, commands, stops, corrections, latency) is printed.
@@ -17,8 +28,12 @@ waited for until the node has counted it, and after each step the replay waits u
 node has completed the tick and its outputs have arrived. The same bag and parameters therefore
 give the same commands. ``--realtime`` publishes at the recording's pace instead, without waits.
 
-Exit codes: 0 done, 1 the node could not start or the replay stalled, 2 the input was corrupt or
-truncated (OUT holds the outputs for the part that could be read), 3 bad command line.
+Exit codes: 0 done; 1 the node could not start or the replay stalled; 2 the input is damaged
+(corrupt or truncated: OUT holds the outputs for the part that could be read); 3 bad command
+line, or IN is not a bag that can be opened (an empty directory, an unreadable file; the reason
+is printed), or OUT cannot be created (checked before anything runs); 4 the replay ran to the
+end but the bag lacks a required input of the node (RGB, depth or odometry), so every command
+was zero (OUT holds them).
 
 ``python -m ea_nav_ros.replay --make-golden`` replays every bag under ``bags/`` and writes
 ``tests/golden/<bag>.json``, which ``tests/test_replay_golden.py`` compares against.
@@ -29,6 +44,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 import threading
 import time
@@ -51,23 +67,21 @@ from ea_nav_ros.node import EANavNode
 from ea_nav_ros.qos import QUIET_PUB, QUIET_SUB
 from ea_nav_ros.spinning import shutdown_executor, wait_until
 from ea_nav_ros.startup import StartupError
-from msg_adapters import ns_to_stamp, topics
-from msg_adapters.bags import METADATA_PREFIX, BagError, BagWriter, bag_metadata, open_bag
+from msg_adapters import bag_topics, ns_to_stamp, topics
+from msg_adapters.bags import (
+    METADATA_PREFIX,
+    BagDamagedError,
+    BagError,
+    BagWriter,
+    bag_metadata,
+    open_bag,
+)
 
-__all__ = ['ReplayError', 'ReplayResult', 'golden_record', 'main', 'replay']
+__all__ = ['ReplayError', 'ReplayResult', 'golden_record', 'input_report', 'main', 'replay']
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 GOLDEN_DIR = REPO_ROOT / 'tests' / 'golden'
 BAGS_DIR = REPO_ROOT / 'bags'
-# Output topics of a previous run and graph noise are never fed back into the node.
-_SKIPPED_TOPICS = {
-    topics.resolved(topics.TOPIC_CMD_VEL),
-    topics.TOPIC_DIAGNOSTICS,
-    topics.TOPIC_CLOCK,
-    '/rosout',
-    '/parameter_events',
-}
-_NODE_PRIVATE = topics.resolved('~/')  # '/ea_nav/': the node's own outputs (~/plan, ...)
 _ACK_TIMEOUT_S = 1.0  # per try; a best-effort message not counted by then is sent again
 _ACK_TRIES = 3
 _TICK_TIMEOUT_S = 20.0
@@ -96,6 +110,9 @@ class ReplayResult:
     outputs: dict[str, int] = field(default_factory=dict)  # topic -> messages recorded
     damage: str | None = None  # why the input could not be read to its end
     checkpoint_sha256: str = ''
+    messages_read: int = 0  # every message of the bag, used or not
+    missing_inputs: list[str] = field(default_factory=list)  # required node inputs not in it
+    notes: list[str] = field(default_factory=list)  # what the bag lacks / looks like, warnings
 
     @property
     def stops(self) -> int:
@@ -122,41 +139,101 @@ class ReplayResult:
         for s in self.states:
             states[s] = states.get(s, 0) + 1
         text = (
-            f'{self.bag}: {self.messages_in} messages in, {self.ticks} ticks, '
+            f'{self.bag}: {self.messages_read} messages read, {self.messages_in} published to '
+            f'the node, {self.ticks} ticks, '
             f'{len(self.commands)} commands ({self.moving} moving, {self.stops} stops), '
             f'{self.corrected} corrections, {latency}; states {states}; '
             f'outputs {self.outputs}'
         )
+        if self.missing_inputs:
+            text += f'; BAG LACKS INPUTS: {", ".join(self.missing_inputs)}'
         if self.damage:
             text += f'; INPUT DAMAGED: {self.damage}'
         return text
 
 
-def _read_bag(path: Path) -> tuple[list[tuple[str, str, int, object]], str | None]:
-    """Every input message (topic, msgtype, log ns, rclpy message) and the damage note, if any.
+# node input (relative name) -> the role in msg_adapters.bag_topics; required ones stop the robot
+_INPUT_ROLES = {
+    topics.TOPIC_RGB: 'rgb',
+    topics.TOPIC_RGB_COMPRESSED: 'rgb_compressed',
+    topics.TOPIC_DEPTH: 'depth',
+    topics.TOPIC_CAMERA_INFO: 'info',
+    topics.TOPIC_ODOM: 'odom',
+    topics.TOPIC_GOAL: 'goal',
+}
+_REQUIRED_ROLES = ('rgb', 'depth', 'odom')  # rgb: or rgb_compressed, whichever the node reads
 
-    Messages are converted (``ea_nav_ros.cdr``) while reading, so one that does not
-    deserialise counts as damage at that point, like a broken chunk.
+
+def input_report(
+    bag_topics_types: dict[str, str], overrides: dict[str, str], rgb_compressed: bool
+) -> tuple[dict[str, str], list[str], list[str]]:
+    """({bag topic: node input name}, [missing required inputs], [notes for the user]).
+
+    Notes say which inputs are missing, which topics were given but do not fit, and which bag
+    topics look like camera topics under other names (with the flag that would use them).
+    """
+    roles, problems = bag_topics.resolve_roles(bag_topics_types, overrides)
+    rgb_role = 'rgb_compressed' if rgb_compressed else 'rgb'
+    node_name = {role: name for name, role in _INPUT_ROLES.items()}
+    mapping = {}
+    for role, topic in roles.items():
+        if role in ('rgb', 'rgb_compressed') and role != rgb_role:
+            continue
+        if role in node_name:
+            mapping[topic] = node_name[role]
+    missing = []
+    for role in _REQUIRED_ROLES:
+        role = rgb_role if role == 'rgb' else role
+        if role not in roles:
+            missing.append(f'{node_name[role]} ({" or ".join(bag_topics.ROLE_TYPES[role])})')
+    notes = [f'topic map: {p}' for p in problems]
+    if missing:
+        notes.append(
+            'the bag lacks these inputs of the node, so it will only publish zero commands: '
+            + ', '.join(missing)
+        )
+        camera = bag_topics.camera_like_topics(bag_topics_types, used=mapping)
+        if camera:
+            notes.append(
+                'topics that look like camera topics: '
+                + ', '.join(camera)
+                + ' (map them with --rgb-topic / --depth-topic / --info-topic)'
+            )
+        else:
+            notes.append('no topic of the bag looks like a camera topic')
+    return mapping, missing, notes
+
+
+def _read_bag(
+    path: Path, mapping: dict[str, str]
+) -> tuple[list[tuple[str, str, int, object]], int, str | None]:
+    """(messages for the node, messages read, damage note): every message of the bag is read
+    as bytes; those of `mapping`'s topics become (node topic, msgtype, log ns, rclpy message).
+
+    A used message that does not deserialise counts as damage at that point, like a broken
+    chunk. Other topics are never typed, whatever their type.
     """
     messages: list[tuple[str, str, int, object]] = []
     damage = None
+    read = 0
     try:
         with open_bag(path) as bag:
             for topic, msgtype, stamp_ns, data in bag.iter_raw():
-                name = topic if topic.startswith('/') else f'/{topic}'
-                if name in _SKIPPED_TOPICS or name.startswith(_NODE_PRIVATE):
+                read += 1
+                node_topic = mapping.get(topic)
+                if node_topic is None:
                     continue
                 try:
-                    msg = cdr_to_rclpy(msgtype, data)
-                except CdrError as exc:
-                    raise BagError(
-                        f'message {len(messages) + 1} on {topic} at log time '
-                        f'{stamp_ns} ns does not deserialise: {exc}'
+                    msg = cdr_to_rclpy(msgtype, bag.ros2_cdr(topic, data))
+                except (CdrError, BagError) as exc:
+                    raise BagDamagedError(
+                        f'message {read} on {topic} at log time {stamp_ns} ns does not '
+                        f'deserialise: {exc}'
                     ) from exc
-                messages.append((topic, msgtype, stamp_ns, msg))
-    except BagError as exc:
+                messages.append((node_topic, msgtype, stamp_ns, msg))
+    except BagDamagedError as exc:
         damage = ' '.join(str(exc).split())
-    return messages, damage
+    return messages, read, damage
 
 
 class _Driver:
@@ -229,28 +306,48 @@ def replay(
     ros_args: list[str] | None = None,
     deterministic: bool = True,
     policy=None,
+    topic_map: dict[str, str] | None = None,
 ) -> ReplayResult:
     """Replay ``bag_path`` through a fresh in-process ea_nav node; write outputs to ``out_path``.
 
     ``ros_args``: extra node arguments after ``--ros-args`` (``-p goal:=[2.0,0.0]``, ``-r``).
-    ``policy``: optional stand-in for the checkpoint's policy (tests). Raises StartupError when
-    the node cannot start and ReplayError when it stalls; input damage is reported in
-    ``result.damage`` after the readable part was replayed and written.
+    ``topic_map``: {role: bag topic} (``msg_adapters.bag_topics``). ``policy``: optional
+    stand-in for the checkpoint's policy (tests). Raises BagError when the bag cannot be
+    opened at all, StartupError when the node cannot start and ReplayError when it stalls;
+    input damage is reported in ``result.damage`` after the readable part was replayed and
+    written, missing inputs in ``result.missing_inputs``.
     """
     bag_path = Path(bag_path)
-    messages, damage = _read_bag(bag_path)
-    result = ReplayResult(bag=bag_path.name, damage=damage, messages_in=len(messages))
+    with open_bag(bag_path) as bag:  # the index: topics, types, span (BagError if no bag)
+        types = dict(bag.topics)
+        span = (bag.start_ns, bag.end_ns)
+        warnings = list(bag.warnings)
+    result = ReplayResult(bag=bag_path.name, notes=list(warnings))
     cli_args = ['--ros-args']
     if params_file:
         cli_args += ['--params-file', str(params_file)]
     cli_args += list(ros_args or [])
+    roles, _ = bag_topics.resolve_roles(types, topic_map)
+    if topic_map and 'rgb' in topic_map and 'rgb_compressed' in roles:
+        cli_args += ['-p', 'rgb_compressed:=true']  # the RGB topic given is compressed
     session = _Session()
     try:
-        ea_nav = session.start(policy, cli_args, messages)
+        ea_nav = session.start_node(policy, cli_args)
+        mapping, result.missing_inputs, notes = input_report(
+            types, dict(topic_map or {}), ea_nav.settings.rgb_compressed
+        )
+        result.notes += notes
+        resolved = {relative: name for name, relative in ea_nav.input_topics.items()}
+        mapping = {bag: resolved.get(node, node) for bag, node in mapping.items()}
+        for note in result.notes:
+            print(f'ea-nav-replay: {note}', file=sys.stderr)
+        messages, result.messages_read, result.damage = _read_bag(bag_path, mapping)
+        result.messages_in = len(messages)
+        session.start_driver(messages)
         result.checkpoint_sha256 = _checkpoint_sha256(ea_nav.settings.checkpoint)
         driver = session.driver
         if deterministic:
-            _run_deterministic(ea_nav, driver, messages)
+            _run_deterministic(ea_nav, driver, messages, span)
         else:
             _run_realtime(driver, messages)
         commands_published = ea_nav.commands_published
@@ -281,14 +378,19 @@ class _Session:
         self._executors: list = []
         self._threads: list[threading.Thread] = []
 
-    def start(self, policy, cli_args: list[str], messages) -> EANavNode:
-        """Create both nodes, spin them, wait for DDS discovery; returns the ea_nav node."""
+    def start_node(self, policy, cli_args: list[str]) -> EANavNode:
+        """Create the ea_nav node (not spinning yet: its timer waits for /clock anyway)."""
         self.ea_nav = EANavNode(
             policy=policy,
             context=self.context,
             cli_args=cli_args,
             parameter_overrides=[Parameter('use_sim_time', value=True)],
+            watchdog_clock='node',  # the replay steps /clock tick by tick (issue 13)
         )
+        return self.ea_nav
+
+    def start_driver(self, messages) -> None:
+        """Create the driver for `messages`' topics, spin both nodes, wait for discovery."""
         bag_topics = {}
         for topic, msgtype, _, _ in messages:
             bag_topics.setdefault(topic, msgtype)
@@ -303,7 +405,6 @@ class _Session:
             thread.start()
             self._threads.append(thread)
         _wait_for_graph(self.ea_nav, self.driver)
-        return self.ea_nav
 
     def close(self) -> list:
         """Stop the node, shut everything down; returns what the driver recorded."""
@@ -351,12 +452,17 @@ def _subscribed(ea_nav: EANavNode) -> dict[str, str]:
     return dict(ea_nav.input_topics)
 
 
-def _run_deterministic(ea_nav: EANavNode, driver: _Driver, messages) -> None:
-    if not messages:
+def _run_deterministic(ea_nav: EANavNode, driver: _Driver, messages, span=(None, None)) -> None:
+    """Tick over the published messages' span; with none of the node's inputs in the bag, over
+    the bag's own span `span` (start, end ns), so the node is seen answering with zeros."""
+    if messages:
+        start_ns, end_ns = messages[0][2], messages[-1][2]
+    elif span[0] is not None:
+        start_ns, end_ns = span
+    else:
         return
     period = ea_nav.control_period_ns
     half = period // 2
-    start_ns, end_ns = messages[0][2], messages[-1][2]
     # First tick: the grid midpoint at or before the first message, and never before P + P/2
     # (the timer, created at sim time 0, first fires at P).
     first = max(((start_ns - half) // period) * period + half, period + half)
@@ -536,7 +642,31 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument('bag', nargs='?', help='rosbag2 directory or .mcap file')
     parser.add_argument('--out', help='output rosbag2 directory (must not exist)')
-    parser.add_argument('--params', help='ROS 2 params YAML (ea_nav: ros__parameters)')
+    parser.add_argument(
+        '--params-file',
+        '--params',
+        dest='params',
+        help='ROS 2 params YAML (ea_nav: ros__parameters); --params is the same flag',
+    )
+    roles = parser.add_argument_group(
+        'topic map', "which bag topic feeds which node input (default: the node's own names)"
+    )
+    for role, what in (
+        ('rgb', 'RGB Image or CompressedImage'),
+        ('depth', 'depth Image'),
+        ('info', 'CameraInfo'),
+        ('odom', 'Odometry'),
+        ('goal', 'goal PoseStamped'),
+    ):
+        roles.add_argument(f'--{role}-topic', metavar='TOPIC', help=f'bag topic of the {what}')
+    roles.add_argument(
+        '--topic',
+        action='append',
+        default=[],
+        metavar='ROLE=TOPIC',
+        help='same as the flags above, for any role of msg_adapters.bag_topics (repeatable)',
+    )
+    roles.add_argument('--topics-yaml', metavar='FILE', help='YAML "topics: {role: topic}"')
     parser.add_argument(
         '--realtime', action='store_true', help='publish at the recording pace (not deterministic)'
     )
@@ -573,10 +703,9 @@ def main(argv: list[str] | None = None) -> int:
         if not args.bag or not args.out:
             print('ea-nav-replay: give IN and --out OUT (see --help)', file=sys.stderr)
             return 3
-        if Path(args.out).exists():
-            print(
-                f'ea-nav-replay: --out {args.out} exists already; not overwriting', file=sys.stderr
-            )
+        problem = _out_problem(Path(args.out)) or _topic_map_problem(args)
+        if problem:
+            print(f'ea-nav-replay: {problem}', file=sys.stderr)
             return 3
         if not Path(args.bag).exists():
             print(f'ea-nav-replay: input {args.bag} does not exist', file=sys.stderr)
@@ -587,11 +716,18 @@ def main(argv: list[str] | None = None) -> int:
             params_file=args.params,
             ros_args=ros_args,
             deterministic=not args.realtime,
+            topic_map=args.topic_map,
         )
     except StartupError as exc:
         print(f'ea-nav-replay: the node could not start: {exc}', file=sys.stderr)
         return 1
-    except (ReplayError, BagError) as exc:
+    except BagDamagedError as exc:
+        print(f'ea-nav-replay: input {args.bag} is damaged: {exc}', file=sys.stderr)
+        return 2
+    except BagError as exc:
+        print(f'ea-nav-replay: input {args.bag} cannot be read as a bag: {exc}', file=sys.stderr)
+        return 3
+    except ReplayError as exc:
         print(f'ea-nav-replay: {exc}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
@@ -607,7 +743,47 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
+    if result.missing_inputs:
+        print(
+            f'ea-nav-replay: {args.bag} lacks required inputs of the node '
+            f'({", ".join(result.missing_inputs)}): all {len(result.commands)} commands were '
+            "zero; map the bag's topics with --rgb-topic / --depth-topic / --odom-topic",
+            file=sys.stderr,
+        )
+        return 4
     return 0
+
+
+def _out_problem(out: Path) -> str | None:
+    """Why OUT cannot be created, checked before the replay runs (None: it can)."""
+    if out.exists() or out.is_symlink():
+        return f'--out {out} exists already; not overwriting'
+    partial = out.with_name(out.name + '.partial')
+    if partial.exists():
+        return f'{partial} exists (left by an interrupted run?); remove it first'
+    parent = out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        return f'--out {out}: {parent} is not a directory'
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f'--out {out}: cannot write in {parent}'
+    return None
+
+
+def _topic_map_problem(args: argparse.Namespace) -> str | None:
+    """Builds ``args.topic_map`` from the role flags and --topics-yaml; the problem if any."""
+    try:
+        table = bag_topics.load_topic_map(args.topics_yaml) if args.topics_yaml else {}
+        table.update(bag_topics.parse_topic_flags(args.topic))
+    except bag_topics.TopicMapError as exc:
+        return str(exc)
+    for role in ('rgb', 'depth', 'info', 'odom', 'goal'):
+        value = getattr(args, f'{role}_topic')
+        if value:
+            table[role] = value
+    args.topic_map = table
+    return None
 
 
 if __name__ == '__main__':

@@ -167,6 +167,54 @@ def stamp_chunk_crcs(path: Path) -> int:
     return stamped
 
 
+def find_damaged_chunk(path: Path) -> tuple[int, int, str] | None:
+    """(start, end, why) of the first chunk, in file order, that does not decompress or whose
+    CRC does not match (indexed MCAP); None when every chunk checks out or the summary is gone.
+
+    This names the damaged place itself, whatever order an indexed reader visited chunks in.
+    """
+    try:
+        with path.open('rb') as bio:
+            summary = make_reader(bio).get_summary()
+            if summary is None:
+                return None
+            for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                why = _chunk_problem(bio, index)
+                if why is not None:
+                    end = index.chunk_start_offset + index.chunk_length
+                    return index.chunk_start_offset, end, why
+    except (McapError, ValueError, struct.error, OSError):
+        return None
+    return None
+
+
+def _chunk_problem(bio, index) -> str | None:
+    bio.seek(index.chunk_start_offset + _CHUNK_CRC_OFFSET)
+    head = bio.read(8)
+    if len(head) < 8:
+        return 'the chunk is cut short'
+    crc, name_len = struct.unpack('<II', head)
+    compression = bio.read(name_len).decode('utf-8', errors='replace')
+    (records_len,) = struct.unpack('<Q', bio.read(8))
+    body = bio.read(records_len)
+    if len(body) != records_len:
+        return 'the chunk is cut short'
+    if compression == 'zstd':
+        try:
+            body = zstandard.ZstdDecompressor().decompress(
+                body, max_output_size=index.uncompressed_size
+            )
+        except zstandard.ZstdError as err:
+            return f'zstd: {err}'
+    elif compression != '':
+        return None  # lz4: not checked here
+    if len(body) != index.uncompressed_size:
+        return f'{len(body)} bytes after decompression, the index says {index.uncompressed_size}'
+    if crc and zlib.crc32(body) != crc:
+        return f'CRC32 {zlib.crc32(body):#010x} != {crc:#010x} stored'
+    return None
+
+
 def locate_chunk_after(path: Path, last_stamp_ns: int | None) -> tuple[int, int] | None:
     """Byte range of the first chunk holding messages after `last_stamp_ns` (indexed MCAP).
 

@@ -12,11 +12,18 @@ _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 
 
 def stamp_to_ns(stamp) -> int:
-    """Nanoseconds of a Time (or of anything with a ``stamp``, such as a Header)."""
-    if has_field(stamp, 'stamp') and not has_field(stamp, 'sec'):
+    """Nanoseconds of a Time (or of anything with a ``stamp``, such as a Header).
+
+    ROS 2 and rosbags (ROS 1 bags too) name the fields ``sec``/``nanosec``; ROS 1's genpy
+    messages ``secs``/``nsecs``: both are read. A ROS 1 header's ``seq`` is ignored."""
+    if has_field(stamp, 'stamp') and not (has_field(stamp, 'sec') or has_field(stamp, 'secs')):
         stamp = get_field(stamp, 'stamp', 'Header')
-    sec = get_field(stamp, 'sec', 'Time')
-    nanosec = get_field(stamp, 'nanosec', 'Time')
+    if has_field(stamp, 'secs') and not has_field(stamp, 'sec'):
+        sec = get_field(stamp, 'secs', 'Time')
+        nanosec = get_field(stamp, 'nsecs', 'Time')
+    else:
+        sec = get_field(stamp, 'sec', 'Time')
+        nanosec = get_field(stamp, 'nanosec', 'Time')
     for name, value in (('sec', sec), ('nanosec', nanosec)):
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise AdapterError(f'Time.{name}: expected an integer, found {value!r}')

@@ -1,12 +1,12 @@
-"""msg_adapters.synthetic_bag: analytic RGB-D rendering (hand-worked depths) and the CLI."""
+"""ea_nav_core.bagtools.synthetic: analytic RGB-D rendering (hand-worked depths) and the CLI."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from ea_nav_core.bagtools.synthetic import Camera, Scene, main, render_rgbd
 from msg_adapters.bags import open_bag
-from msg_adapters.synthetic_bag import Camera, Scene, main, render_rgbd
 
 
 def test_depth_matches_hand_worked_geometry():

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 import torch
 
+from ea_nav_core.data.exact_labels import box_outline_points, exact_frame_labels
+from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.data.samples import SampleTiming, build_sample
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment
 from ea_nav_core.model.losses import action_loss
 from ea_nav_core.sim.catalogue import SCALED_ROBOT, SCALED_ROBOT_RANGE, sample_body
 from ea_nav_core.sim.episodes import episode_spec
 from ea_nav_core.sim.expert import PathPlanner, expert_plan, plan_path
 from ea_nav_core.sim.worlds import Box, World, make_world
-from ea_nav_core.train.exact_labels import box_outline_points, exact_frame_labels
-from ea_nav_core.train.records import EpisodeRecord
-from ea_nav_core.train.samples import SampleTiming, build_sample
 
 TIMING = SampleTiming.from_intervals(4, 8, 0.2, 0.2, 0.1)
 TB4 = ROBOT_PROFILES['turtlebot4']

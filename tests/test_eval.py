@@ -278,12 +278,12 @@ def test_select_worlds_skips_training_seeds_and_reports_it():
 
 
 def test_exact_test_labels_are_the_simulator_geometry(tmp_path):
+    from ea_nav_core.data.exact_labels import exact_frame_labels
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
     from ea_nav_core.model import EANavConfig
     from ea_nav_core.sim.catalogue import square_sizes
     from ea_nav_core.sim.episodes import generate_episodes
-    from ea_nav_core.train.exact_labels import exact_frame_labels
-    from ea_nav_core.train.loop import model_timing
-    from ea_nav_core.train.sim_dataset import load_sim_episodes
 
     generate_episodes(
         tmp_path, 1, kinds=('hard',), categories=('turtlebot4',), seed=9001, progress=False

@@ -183,3 +183,39 @@ def test_layer_imports_without_rclpy(package):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == '', f'{package} pulled in rclpy: {out.stdout.strip()}'
+
+
+# Inside ea_nav_core: the datasets sit below both training and evaluation. Evaluation reads
+# only the training log format from train/ (the training curves of its report).
+CORE_RULES = {
+    'ea_nav_core.data': ('ea_nav_core.train', 'ea_nav_core.evaluate'),
+    'ea_nav_core.evaluate': ('ea_nav_core.train',),
+}
+CORE_ALLOWED = {'ea_nav_core.train.metrics_log'}
+
+
+def core_violations(source: str, module: str, is_package: bool = False) -> list[str]:
+    bad = []
+    for owner, banned in CORE_RULES.items():
+        if module != owner and not module.startswith(owner + '.'):
+            continue
+        for line, name in imported_names(source, module, is_package):
+            hit = [b for b in banned if name == b or name.startswith(b + '.')]
+            allowed = any(name == a or name.startswith(a + '.') for a in CORE_ALLOWED)
+            if hit and not allowed:
+                bad.append(f'{module}:{line} imports {name} ({owner} may not import {hit[0]})')
+    return bad
+
+
+def test_datasets_sit_below_training_and_evaluation():
+    files = [f for f in _source_files('ea_nav_core') if f[1].startswith(tuple(CORE_RULES))]
+    assert sum(f[1].startswith('ea_nav_core.data') for f in files) >= 5
+    bad = []
+    for path, module, is_package in files:
+        bad += core_violations(path.read_text(), module, is_package)
+    assert not bad, '\n'.join(bad)
+    # and the check sees such an import where there is one
+    assert core_violations('def f():\n    from ..train.loop import train\n', 'ea_nav_core.data.x')
+    assert not core_violations(
+        'from ea_nav_core.train.metrics_log import read_metrics_csv\n', 'ea_nav_core.evaluate.x'
+    )

@@ -7,13 +7,9 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from ea_nav_core.train.config import TrainConfig
-from ea_nav_core.train.loop import train
-from ea_nav_core.train.metrics_log import MetricsLog, read_metrics_csv
-from ea_nav_core.train.optim import cosine_lr
-from ea_nav_core.train.records import EpisodeRecord
-from ea_nav_core.train.risk_labels import RiskLabels
-from ea_nav_core.train.samples import (
+from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.data.risk_labels import RiskLabels
+from ea_nav_core.data.samples import (
     SampleTiming,
     build_sample,
     future_pose_indices,
@@ -21,8 +17,12 @@ from ea_nav_core.train.samples import (
     odom_to_base,
     poses_to_actions,
 )
-from ea_nav_core.train.sim_dataset import load_sim_episodes
-from ea_nav_core.train.training_set import TrainingSet
+from ea_nav_core.data.sim_dataset import load_sim_episodes
+from ea_nav_core.data.training_set import TrainingSet
+from ea_nav_core.train.config import TrainConfig
+from ea_nav_core.train.loop import train
+from ea_nav_core.train.metrics_log import MetricsLog, read_metrics_csv
+from ea_nav_core.train.optim import cosine_lr
 
 TIMING = SampleTiming.from_intervals(4, 8, 0.2, 0.2, 0.1)  # the tiny preset's intervals
 
@@ -135,8 +135,8 @@ def test_sim_dataset_batches(episodes_dir):
 
 
 def test_bag_record_resampled_from_odometry(tmp_path):
-    from ea_nav_core.train.bag_dataset import load_bag_record, parse_embodiment_spec
-    from msg_adapters.synthetic_bag import main as write_bag
+    from ea_nav_core.bagtools.synthetic import main as write_bag
+    from ea_nav_core.data.bag_dataset import load_bag_record, parse_embodiment_spec
 
     # 2 s straight at 0.2 m/s, odometry 30 Hz, RGB-D 15 Hz at 32 x 24 px, fx = fy = 24 px
     write_bag([str(tmp_path / 'bag'), '--seconds', '2.0', '--width', '32', '--height', '24',

@@ -139,13 +139,14 @@ def calibrate_checkpoint(
     checkpoint (same weights, metadata plus ``correction_threshold``) to ``out`` (default: in
     place). Episodes whose world seed appears in ``exclude_data`` (the training sets) are
     dropped; none left raises ``ValueError``."""
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
     from ea_nav_core.evaluate.offline import build_test_set, predict_test_set
     from ea_nav_core.evaluate.run import training_world_seeds
     from ea_nav_core.model.checkpoint import load_checkpoint, read_metadata, save_checkpoint
     from ea_nav_core.policy import CORRECTION_THRESHOLD_KEY
     from ea_nav_core.sim.catalogue import square_sizes
-    from ea_nav_core.train.loop import model_timing
-    from ea_nav_core.train.sim_dataset import load_sim_episodes
+    from ea_nav_core.sim.simulator import CONTROL_DT_S
 
     if frame_stride < 1:
         raise ValueError(f'calibrate.frame_stride must be >= 1, got {frame_stride}')
@@ -158,7 +159,7 @@ def calibrate_checkpoint(
             f'calibrate: no validation episode left under {val_data} (after dropping the '
             f'world seeds of {exclude_data})'
         )
-    timing = model_timing(model.cfg, 0.1)
+    timing = model_timing(model.cfg, CONTROL_DT_S)
     test = build_test_set(records, timing, square_sizes(size_base), frame_stride, seed)
     _, p_corr = predict_test_set(model, records, timing, test)
     risky = test.dist.min(axis=1) < risk_threshold

@@ -18,7 +18,7 @@ from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.frames import base_to_odom, odom_to_base
 from ea_nav_core.pointcloud import CameraMount
 from ea_nav_core.sim.camera import CameraConfig
-from ea_nav_core.sim.simulator import Simulator
+from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
 from ea_nav_core.sim.worlds import World, route_taken
 
 __all__ = ['Observation', 'EpisodeOutcome', 'run_episode', 'camera_mount', 'step_limit']
@@ -82,7 +82,7 @@ def camera_mount(profile: RobotProfile) -> CameraMount:
     )
 
 
-def step_limit(world: World, profile: RobotProfile, dt_s: float = 0.1) -> int:
+def step_limit(world: World, profile: RobotProfile, dt_s: float = CONTROL_DT_S) -> int:
     """2x the straight-line time at top speed plus 10 s of manoeuvring.
 
     The expert needs 1.1-1.6x the straight-line time in these worlds (detours, acceleration

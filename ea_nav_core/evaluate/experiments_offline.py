@@ -25,7 +25,7 @@ __all__ = ['perception_table', 'correction_table', 'LABEL_TEXT']
 LABEL_TEXT = {
     'exact': (
         "labelled from the simulator's exact geometry (the episode's boxes this body can hit, "
-        '`train.exact_labels`: footprint clearance along each trajectory, scaled and rotated '
+        '`data.exact_labels`: footprint clearance along each trajectory, scaled and rotated '
         'risk trajectories, feasible bins), not from the depth-fusion labeller'
     ),
     'depth': (

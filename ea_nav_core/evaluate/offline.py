@@ -3,9 +3,9 @@ on held-out episodes, five body sizes.
 
 Test samples, as the paper's i2Nav protocol: every ``test_frame_stride``-th frame of each
 held-out episode is labelled once per body size, either from the simulator's exact geometry
-(``labels='exact'``: the boxes of the episode, ``train.exact_labels``; what ``ea-nav eval``
+(``labels='exact'``: the boxes of the episode, ``data.exact_labels``; what ``ea-nav eval``
 scores against) or by the Risk Trajectory Augmentation's depth fusion (``labels='depth'``,
-``train.risk_build``; the default of this function, which ``ea-nav calibrate`` uses), once per
+``data.risk_build``; the default of this function, which ``ea-nav calibrate`` uses), once per
 body size
 (``sim.catalogue.square_sizes``: S, S+, M, M+, L square footprints), giving the recorded plan
 and up to 4 colliding risk trajectories with their distance and feasible-bin labels for that
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ea_nav_core.train.records import EpisodeRecord
-from ea_nav_core.train.risk_build import frame_labels
-from ea_nav_core.train.samples import SampleTiming, build_sample
+from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.data.risk_build import frame_labels
+from ea_nav_core.data.samples import SampleTiming, build_sample
 
 __all__ = ['TestSet', 'build_test_set', 'predict_test_set']
 
@@ -61,7 +61,7 @@ def build_test_set(
     ``[seed, i, t, s_i]`` for both."""
     from tqdm import tqdm
 
-    from ea_nav_core.train.exact_labels import (
+    from ea_nav_core.data.exact_labels import (
         box_outline_points,
         exact_frame_labels,
         relevant_box_rows,

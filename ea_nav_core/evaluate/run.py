@@ -39,8 +39,8 @@ def training_world_seeds(dirs: list[str]) -> set[int]:
 
 def held_out_records(cfg: EvalConfig, exclude: set[int]):
     """Held-out test episodes (generated on first use) as records, minus training worlds."""
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
     from ea_nav_core.sim.episodes import generate_episodes
-    from ea_nav_core.train.sim_dataset import load_sim_episodes
 
     folder = Path(cfg.test_data) if cfg.test_data else Path(cfg.out) / '_heldout'
     if not cfg.test_data:
@@ -101,8 +101,9 @@ def _methods(wanted: list[str], specs: dict, what: str) -> list[str]:
 
 def run_evaluation(cfg: EvalConfig) -> list[Path]:
     from ea_nav_core.checkpoints import default_checkpoint_path
+    from ea_nav_core.data.samples import model_timing
     from ea_nav_core.evaluate.parallel import WorkerPool
-    from ea_nav_core.train.loop import model_timing
+    from ea_nav_core.sim.simulator import CONTROL_DT_S
 
     torch.set_num_threads(cfg.threads)
     out = Path(cfg.out)
@@ -123,7 +124,7 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
         'test_labels': cfg.test_labels,
         'workers': cfg.workers,
     }
-    timing = model_timing(ours.cfg, 0.1)
+    timing = model_timing(ours.cfg, CONTROL_DT_S)
     exps = set(cfg.experiments)
     records = None
     if exps & {'perception', 'correction'} or ('pretrain' in exps and cfg.pretrain_runs):
@@ -243,11 +244,11 @@ def _jsonable(x):
 
 def _pretrain(cfg: EvalConfig, pool, records, timing, exclude, facts) -> Path:
     """Held-out BC loss and closed-loop SR (no correction) of the stage-1 checkpoints."""
+    from ea_nav_core.data.training_set import TrainingSet
     from ea_nav_core.evaluate.experiments_closed_loop import (
         pretrain_closed_loop,
         pretrain_experiment,
     )
-    from ea_nav_core.train.training_set import TrainingSet
 
     val_loss = {}
     data = TrainingSet(records, timing, hindsight_prob=0.0)

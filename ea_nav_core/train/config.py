@@ -21,6 +21,16 @@ class TrainConfig:
     bags: list[str] = field(default_factory=list)  # rosbag2 directories or .mcap files
     bag_embodiment: list[str] = field(default_factory=list)  # per bag: preset name or L,W,H,P
     bag_category: str = ''  # category name recorded for bag episodes
+    # bag fine-tuning (ea_nav_core.data.bag_stream): role=topic maps, a YAML map, a public
+    # layout (ea_nav_core.bagtools.layouts), per-bag mount 'tf' | 'H,PITCH_DEG[,FORWARD]',
+    # intrinsics 'fx,fy,cx,cy' when the bag has no camera info, the frame cache, dry run
+    bag_topic: list[str] = field(default_factory=list)
+    bag_topics_yaml: str = ''
+    bag_layout: str = ''
+    bag_mount: list[str] = field(default_factory=list)
+    bag_intrinsics: str = ''
+    bag_cache: str = ''  # default: <out_dir>/bag_cache
+    dry_run: bool = False  # print what each bag offers (topics, rates, usable frames), stop
     categories: list[str] = field(default_factory=list)  # keep only these (empty: all)
     preset: str = 'tiny'
     depth_grid: int = 0  # depth tokens per side; 0: the preset's (tiny 4, paper 8)
@@ -91,4 +101,11 @@ class TrainConfig:
     def resume_key(self) -> dict:
         """The fields a resumed run must share with the run it continues."""
         skip = {'stop_after', 'resume', 'progress', 'device', 'threads', 'out_dir'}
-        return {k: v for k, v in self.to_dict().items() if k not in skip}
+        skip |= {'dry_run', 'bag_cache'}
+        values = self.to_dict()
+        # the bag reading options joined later: left out at their defaults, so states saved
+        # before they existed still resume
+        for name in ('bag_topic', 'bag_topics_yaml', 'bag_layout', 'bag_mount', 'bag_intrinsics'):
+            if not values[name]:
+                skip.add(name)
+        return {k: v for k, v in values.items() if k not in skip}

@@ -26,19 +26,7 @@ from ea_nav_core.train.metrics_log import MetricsLog
 from ea_nav_core.train.optim import build_optimizer, cosine_lr, set_lr
 from ea_nav_core.train.state import load_train_state, read_state_metadata, save_train_state
 
-__all__ = ['train', 'build_model', 'load_training_set', 'model_timing']
-
-
-def model_timing(model_cfg, dt_s: float):
-    from ea_nav_core.train.samples import SampleTiming
-
-    return SampleTiming.from_intervals(
-        model_cfg.history,
-        model_cfg.horizon,
-        model_cfg.frame_interval_s,
-        model_cfg.horizon_dt_s,
-        dt_s,
-    )
+__all__ = ['train', 'build_model', 'load_training_set']
 
 
 def build_model(cfg: TrainConfig):
@@ -78,23 +66,19 @@ def build_model(cfg: TrainConfig):
 
 def load_training_set(cfg: TrainConfig, model_cfg, rank: int = 0):
     """Records (episodes and bags), timing, and for stage 2 the risk labels."""
-    from ea_nav_core.train.training_set import TrainingSet
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.data.training_set import TrainingSet
 
     records, counts = [], {}
     if cfg.data:
-        from ea_nav_core.train.sim_dataset import load_sim_episodes
+        from ea_nav_core.data.sim_dataset import load_sim_episodes
 
         recs, counts = load_sim_episodes(cfg.data, cfg.categories or None)
         records += recs
     if cfg.bags:
-        from ea_nav_core.train.bag_dataset import load_bag_records
+        from ea_nav_core.data.bag_stream import records_from_config
 
-        records += load_bag_records(
-            cfg.bags,
-            cfg.bag_embodiment or ['turtlebot4'],
-            cfg.bag_category,
-            image_size=model_cfg.image_size,
-        )
+        records += records_from_config(cfg, model_cfg.image_size, progress=rank == 0)
         counts['bags'] = len(cfg.bags)
     if not records:
         raise ValueError(
@@ -112,7 +96,7 @@ def load_training_set(cfg: TrainConfig, model_cfg, rank: int = 0):
     timing = model_timing(model_cfg, records[0].dt_s)
     labels = None
     if cfg.stage == 'finetune':
-        from ea_nav_core.train.risk_build import cached_risk_labels
+        from ea_nav_core.data.risk_build import cached_risk_labels
 
         labels = cached_risk_labels(cfg, records, timing, model_cfg, verbose=rank == 0)
     ts = TrainingSet(

@@ -13,7 +13,7 @@ training steps resume from their own ``state.safetensors``):
    probability ``beta_r = dagger_beta0 / 2**(r-1)``) and every state is labelled by the expert;
    then BC continues from that checkpoint on the expert data plus every round so far.
 4. ``stage2``: Spatial Perception and Risk-Aware Correction (``finetune``, encoders frozen), on
-   the same data, labels from the simulator's exact geometry (``train.exact_labels``).
+   the same data, labels from the simulator's exact geometry (``data.exact_labels``).
 5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``).
 
 Everything random is seeded from ``seed``; the log ``rebuild_log.json`` records the wall time

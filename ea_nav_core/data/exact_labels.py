@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.data.risk_labels import RiskLabels
+from ea_nav_core.data.samples import SampleTiming, plan_waypoints
 from ea_nav_core.frames import odom_to_base
 from ea_nav_core.sim.worlds import passes_under, steps_over
-from ea_nav_core.train.records import EpisodeRecord
-from ea_nav_core.train.risk_labels import RiskLabels
-from ea_nav_core.train.samples import SampleTiming, plan_waypoints
 
 __all__ = ['relevant_box_rows', 'box_outline_points', 'exact_frame_labels', 'build_exact_labels']
 
@@ -77,8 +77,8 @@ def exact_frame_labels(
     them already; ``embodiment``: label for this body instead of the record's own.
     """
     from ea_nav_core.augment import RiskAugmentConfig, label_trajectory
+    from ea_nav_core.data.risk_build import ALPHA_MAX
     from ea_nav_core.embodiment import Embodiment
-    from ea_nav_core.train.risk_build import ALPHA_MAX
 
     if rec.obstacles is None:
         raise ValueError(f'episode {rec.source!r} has no obstacles: exact labels need sim data')
@@ -104,8 +104,8 @@ def build_exact_labels(
     progress: bool = True,
 ) -> RiskLabels:
     """The ``RiskLabels`` cache of ``risk_build.build_risk_labels``, from exact geometry."""
+    from ea_nav_core.data.risk_build import collect_labels
     from ea_nav_core.embodiment import Embodiment
-    from ea_nav_core.train.risk_build import collect_labels
 
     outlines: dict[int, np.ndarray] = {}
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ea_nav_core.train.records import EpisodeRecord
+from ea_nav_core.data.records import EpisodeRecord
 
 __all__ = ['load_sim_episode', 'load_sim_episodes', 'episode_files']
 

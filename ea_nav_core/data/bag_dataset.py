@@ -25,8 +25,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ea_nav_core.data.records import EpisodeRecord
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment
-from ea_nav_core.train.records import EpisodeRecord
 
 __all__ = ['BAG_TOPICS', 'load_bag_record', 'load_bag_records', 'parse_embodiment_spec']
 
@@ -164,7 +164,7 @@ def load_bag_record(
         raise ValueError(f'bag {path}: fewer than 2 grid steps with fresh camera frames')
     grid, ri, di = grid[:n], ri[:n], di[:n]
     pose = _interp_pose((odom_t - t0) / 1e9, odom, (grid - t0) / 1e9)
-    from ea_nav_core.train.samples import poses_to_actions
+    from ea_nav_core.data.samples import poses_to_actions
 
     action = np.zeros((n, 2), np.float32)
     action[:-1] = poses_to_actions(pose, dt_s)

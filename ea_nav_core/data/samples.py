@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ea_nav_core.data.records import EpisodeRecord
 from ea_nav_core.frames import odom_to_base, wrap_angle
-from ea_nav_core.train.records import EpisodeRecord
 
 __all__ = [
     'SampleTiming',
@@ -38,6 +38,7 @@ __all__ = [
     'future_pose_indices',
     'history_indices',
     'plan_waypoints',
+    'model_timing',
 ]
 
 
@@ -164,3 +165,15 @@ def build_sample(
         'traj': waypoints.astype(np.float32),
         'hindsight': np.float32(use_hindsight),
     }
+
+
+def model_timing(model_cfg, dt_s: float) -> SampleTiming:
+    """The ``SampleTiming`` of a model configuration (k, H, frame interval, horizon step) for
+    records stepped every ``dt_s`` seconds."""
+    return SampleTiming.from_intervals(
+        model_cfg.history,
+        model_cfg.horizon,
+        model_cfg.frame_interval_s,
+        model_cfg.horizon_dt_s,
+        dt_s,
+    )

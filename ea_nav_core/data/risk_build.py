@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ea_nav_core.train.records import EpisodeRecord
-from ea_nav_core.train.risk_labels import RiskLabels
-from ea_nav_core.train.samples import SampleTiming, plan_waypoints
+from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.data.risk_labels import RiskLabels
+from ea_nav_core.data.samples import SampleTiming, plan_waypoints
 
 __all__ = ['build_risk_labels', 'cached_risk_labels', 'collect_labels', 'frame_labels']
 
@@ -160,7 +160,7 @@ def cached_risk_labels(
     rank = dist.get_rank() if distributed else 0
     if rank == 0 and not path.exists():
         if getattr(cfg, 'exact_labels', False):
-            from ea_nav_core.train.exact_labels import build_exact_labels
+            from ea_nav_core.data.exact_labels import build_exact_labels
 
             build = build_exact_labels
         else:

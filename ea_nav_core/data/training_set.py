@@ -24,9 +24,9 @@ import numpy as np
 import torch
 
 from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
-from ea_nav_core.train.records import EpisodeRecord
-from ea_nav_core.train.risk_labels import RiskLabels
-from ea_nav_core.train.samples import SampleTiming, build_sample
+from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.data.risk_labels import RiskLabels
+from ea_nav_core.data.samples import SampleTiming, build_sample
 
 __all__ = ['TrainingSet', 'collate']
 

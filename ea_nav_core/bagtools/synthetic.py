@@ -3,7 +3,7 @@
 Rendered with numpy alone (per-pixel ray / plane and ray / box intersections), written with
 `msg_adapters.bags.BagWriter`. Usage::
 
-    python -m msg_adapters.synthetic_bag OUT --seconds 3
+    python -m ea_nav_core.bagtools.synthetic OUT --seconds 3
 
 Scene, odom frame (REP-103: x forward along the corridor, y left, z up, metres): flat ground at
 z = 0 (0.5 m checker), walls at y = +-1.0 m, 1.2 m high, an end wall at x = 8 m, and a
@@ -182,7 +182,7 @@ def write_corridor_bag(
     events.sort()
 
     custom = bag_metadata(
-        'msg_adapters.synthetic_bag', seconds=f'{seconds:g}', speed_mps=f'{speed_mps:g}'
+        'ea_nav_core.bagtools.synthetic', seconds=f'{seconds:g}', speed_mps=f'{speed_mps:g}'
     )
     with BagWriter(out, typestore=typestore, custom_data=custom) as writer:
         for stamp_ns, _, kind in events:
@@ -220,7 +220,7 @@ def _messages(kind, stamp_ns, x_m, speed_mps, goal_xy_m, camera, scene, types):
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog='python -m msg_adapters.synthetic_bag',
+        prog='python -m ea_nav_core.bagtools.synthetic',
         description='Write a synthetic RGB-D corridor recording (rosbag2 MCAP directory).',
     )
     parser.add_argument('out', type=Path, help='output bag directory (must not exist)')
