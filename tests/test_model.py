@@ -319,3 +319,19 @@ def test_config_is_frozen_and_replace_validates():
     with pytest.raises(ValueError, match='heads'):
         dataclasses.replace(cfg, heads=5)
     assert np.isclose(cfg.horizon * cfg.horizon_dt_s, 1.6)
+
+
+def test_distance_loss_near_gain_weighs_errors_at_obstacles_up():
+    from ea_nav_core.model.losses import distance_loss
+
+    target = torch.tensor([[0.1, 2.5]])
+    mask = torch.ones(1, dtype=torch.bool)
+    near_err = target + torch.tensor([[0.3, 0.0]])  # 0.3 m too optimistic at a wall
+    far_err = target + torch.tensor([[0.0, 0.3]])  # the same error 2.5 m out
+    plain = [float(distance_loss(p, target, mask, 3.0, 0.1)) for p in (near_err, far_err)]
+    assert plain[0] == pytest.approx(plain[1])  # gain 0: the paper's plain Huber
+    near, far = (
+        float(distance_loss(p, target, mask, 3.0, 0.1, 3.0, 0.5)) for p in (near_err, far_err)
+    )
+    assert near > 3.0 * far  # 1 + 3 exp(-0.2) = 3.46 vs 1 + 3 exp(-5) = 1.02
+    assert far == pytest.approx(plain[1] * (1 + 3 * math.exp(-5.0)), rel=1e-5)

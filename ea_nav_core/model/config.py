@@ -83,6 +83,12 @@ class EANavConfig:
     distance_loss_weight: float = 1.0
     correction_loss_weight: float = 0.5
     distance_huber_beta_m: float = 0.1
+    # Spatial Perception's Huber term of a waypoint is weighted 1 + gain * exp(-target / scale):
+    # the gate only acts around delta_s and below, where an over-estimate drives into a box
+    # (a 2 m error far away and a 0.2 m error at a wall count alike with gain 0, the paper's
+    # plain regression). The shipped recipe's stage 2 sets gain 3 (see the model card).
+    distance_near_gain: float = 0.0
+    distance_near_scale_m: float = 0.5
 
     def __post_init__(self) -> None:
         def need(cond: bool, field: str, msg: str) -> None:
@@ -186,6 +192,8 @@ class EANavConfig:
         need(all(v > 0 for v in self.rgb_std), 'rgb_std', 'must be > 0')
         need(all(v > 0 for v in self.embodiment_scale), 'embodiment_scale', 'must be > 0')
         need(all(v >= 0 for v in self.action_dim_weights), 'action_dim_weights', 'must be >= 0')
+        need(self.distance_near_gain >= 0, 'distance_near_gain', 'must be >= 0')
+        need(self.distance_near_scale_m > 0, 'distance_near_scale_m', 'must be > 0')
         for name in ('rgb_weights_path', 'depth_weights_path'):
             value = getattr(self, name)
             need(

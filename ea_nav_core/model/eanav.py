@@ -189,6 +189,8 @@ class EANav(nn.Module):
                 batch['dist_mask'].bool(),
                 cfg.max_distance_m,
                 cfg.distance_huber_beta_m,
+                cfg.distance_near_gain,
+                cfg.distance_near_scale_m,
             )
             logits = self.predict_feasibility_logits(shared, z_dist, batch['traj'])
             loss_corr = losses.correction_loss(

@@ -32,11 +32,19 @@ def distance_loss(
     mask: torch.Tensor,
     max_distance_m: float,
     beta_m: float,
+    near_gain: float = 0.0,
+    near_scale_m: float = 0.5,
 ) -> torch.Tensor:
-    """Huber (smooth L1, ``beta_m``) on (B, H) distances; targets clipped at ``max_distance_m``."""
+    """Huber (smooth L1, ``beta_m``) on (B, H) distances; targets clipped at ``max_distance_m``.
+
+    Each waypoint's term is weighted ``1 + near_gain * exp(-max(target, 0) / near_scale_m)``
+    (``near_gain`` 0: the plain mean), so errors near and inside obstacles weigh more.
+    """
     target = target_m.clamp(max=max_distance_m)
-    per = F.smooth_l1_loss(pred_m, target, beta=beta_m, reduction='none').mean(dim=-1)
-    return masked_mean(per, mask)
+    per = F.smooth_l1_loss(pred_m, target, beta=beta_m, reduction='none')
+    if near_gain > 0.0:
+        per = per * (1.0 + near_gain * torch.exp(-target.clamp(min=0.0) / near_scale_m))
+    return masked_mean(per.mean(dim=-1), mask)
 
 
 def correction_loss(

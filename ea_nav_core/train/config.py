@@ -36,6 +36,9 @@ class TrainConfig:
     depth_grid: int = 0  # depth tokens per side; 0: the preset's (tiny 4, paper 8)
     max_depth_m: float = 0.0  # depth clip and scale of the input, m; 0: the preset's (10)
     action_dim_weights: list[float] = field(default_factory=list)  # (dx, dy, dyaw); []: 1,1,1
+    # Spatial Perception's near-obstacle loss gain (EANavConfig.distance_near_gain); None: keep
+    # the model's (the preset's 0, or what the --init-from checkpoint stored)
+    distance_near_gain: float | None = None
     use_embodiment_token: bool = True  # False: the paper's Fig. 7(b) ablation
     init_from: str = ''  # stage 2 starts from the stage 1 checkpoint (.safetensors)
     freeze_encoders: bool = True  # stage 2 only: RGB and depth encoders frozen (the paper)
@@ -108,4 +111,6 @@ class TrainConfig:
         for name in ('bag_topic', 'bag_topics_yaml', 'bag_layout', 'bag_mount', 'bag_intrinsics'):
             if not values[name]:
                 skip.add(name)
+        if values['distance_near_gain'] is None:  # joined later too
+            skip.add('distance_near_gain')
         return {k: v for k, v in values.items() if k not in skip}

@@ -41,6 +41,8 @@ def build_model(cfg: TrainConfig):
     }
     if cfg.action_dim_weights:
         weights['action_dim_weights'] = tuple(float(v) for v in cfg.action_dim_weights)
+    if cfg.distance_near_gain is not None:
+        weights['distance_near_gain'] = float(cfg.distance_near_gain)
     if cfg.init_from:
         start = load_checkpoint(cfg.init_from)
         start_cfg = start.cfg

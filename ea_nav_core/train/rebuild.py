@@ -64,6 +64,8 @@ class RebuildConfig:
     # world kinds the DAgger rollouts draw from (default: the expert data's mix)
     dagger_kinds: list[str] = field(default_factory=lambda: list(KIND_MIX))
     stage2_steps: int = 800
+    # stage 2 weighs errors near obstacles up (EANavConfig.distance_near_gain)
+    distance_near_gain: float = 3.0
     label_stride: int = 10
     val_episodes: int = 24
     hindsight_prob: float = 0.3
@@ -208,6 +210,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
         init_from=ckpt,
         exact_labels=True,
         label_stride=cfg.label_stride,
+        distance_near_gain=cfg.distance_near_gain,
     )
     _log(out, 'stage2', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
          did_work=not had)  # fmt: skip
