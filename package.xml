@@ -12,6 +12,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -21,13 +24,22 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>nav2_msgs</exec_depend>
+  <!-- Python libraries the code imports that Ubuntu 24.04 / Jazzy ship as apt packages: taken
+       from apt, never pinned over (the robot venv uses system site packages, README) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- torch, timm, rosbags, mcap, mujoco, safetensors have no rosdep keys on Jazzy:
-       install them with `pip install -r requirements-ml.txt` (see README). -->
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <!-- torch, torchvision, timm, safetensors, mujoco, rosbags, mcap have no rosdep keys on
+       Jazzy: `pip install -r requirements-robot.txt` into the venv (README, "Running on a
+       robot"). go2_interfaces (go2_ros2_sdk) or unitree_api (unitree_ros2) are needed only by
+       ea_nav_go2_relay and come with the Go2 driver's workspace. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -18,7 +18,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
-        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/config', sorted(glob('config/*.yaml') + glob('config/*.rviz'))),
+        (f'share/{PACKAGE}/config/foxglove', glob('config/foxglove/*.json')),
         (f'share/{PACKAGE}/launch', glob('launch/*.py')),
         (f'share/{PACKAGE}/bags', glob('bags/*.md')),
         *[(f'share/{PACKAGE}/{d}', glob(f'{d}/*')) for d in BAG_DIRS],
@@ -34,6 +35,7 @@ setup(
         'console_scripts': [
             'ea_nav_node = ea_nav_ros.node:main',
             'ea_nav_sim_bridge = ea_nav_ros.sim_bridge:main',
+            'ea_nav_go2_relay = ea_nav_ros.go2_relay:main',
             'ea-nav-replay = ea_nav_ros.replay:main',
             'ea-nav-demo = ea_nav_ros.demo:main',
             'ea-nav = ea_nav_core.cli:main',

@@ -1,8 +1,12 @@
-# ea_nav node parameters for the Unitree Go2.
-# Some Go2 drivers drop an all-zero Twist instead of stopping: see the README's Go2 section.
+# ea_nav node parameters for the Unitree Go2 with a RealSense D435 (realsense-ros 4.x,
+# align_depth.enable:=true).
+# A zero Twist does not stop a Go2 on go2_ros2_sdk (its cmd_vel handler drops all-zero
+# commands) and unitree_ros2 has no cmd_vel: launch with driver:=go2_ros2_sdk (or
+# unitree_ros2), which remaps cmd_vel to ea_nav/cmd_vel and starts ea_nav_go2_relay, sending
+# StopMove (sport api 1003) for every stop (ea_nav_ros/go2_relay.py, README "Stopping a Go2").
 # Load with
+#   ros2 launch ea_nav ea_nav.launch.py robot:=go2 driver:=go2_ros2_sdk
 #   ros2 run ea_nav ea_nav_node --ros-args --params-file config/go2.yaml
-#   ros2 launch ea_nav ea_nav.launch.py params_file:=config/go2.yaml
 # Units: metres, seconds, m/s, rad/s. Values here override the robot profile's defaults.
 ea_nav:
   ros__parameters:
@@ -47,3 +51,17 @@ ea_nav:
     # checkpoint: /path/to/ea_nav.safetensors
     # A goal [x, y] in metres relative to the start pose (x forward, y left), instead of goal_pose:
     # goal: [2.0, 0.0]
+    # --- beside a robot stack (ea_nav_ros/robot_params.py); the defaults, uncomment to change:
+    # Read /tf and /tf_static: goals in any frame TF connects (map from SLAM/AMCL, ...), placed
+    # again every tick, and the camera mount check against the trained mount.
+    # use_tf: true
+    # A dynamic TF transform older than this [s] cannot place a goal: the robot stops (WARN).
+    # transform_tolerance: 1.0
+    # PoseStamped goals (RViz 2D Goal Pose). Nav2's bt_navigator also listens on goal_pose:
+    # beside Nav2 set it to '' (off) or remap it, so one click does not drive two stacks.
+    # goal_topic: goal_pose
+    # nav2_msgs/action/NavigateToPose server; private (/ea_nav/navigate_to_pose), so it never
+    # collides with bt_navigator's navigate_to_pose. '' switches it off.
+    # action_name: '~/navigate_to_pose'
+    # An action goal without progress (stale input, missing TF, blocked) this long [s] aborts.
+    # action_abort_timeout: 10.0

@@ -1,8 +1,13 @@
 # ea_nav node parameters for the TurtleBot 4.
-# If its driver expects geometry_msgs/TwistStamped on cmd_vel, set cmd_vel_stamped: true.
+# Camera: its OAK-D (oakd/rgb/preview/image_raw, oakd/rgb/preview/camera_info, OAK-D Pro
+#   stereo depth oakd/stereo/image_raw), often in a robot namespace: launch with
+#   driver:=turtlebot4 namespace:=robot1 (tables and sources: ea_nav_ros/drivers.py).
+# cmd_vel: the TurtleBot 4 on Jazzy takes geometry_msgs/TwistStamped. driver:=turtlebot4 sets
+#   cmd_vel_stamped true; with ros2 run add -p cmd_vel_stamped:=true. This file keeps false
+#   because the bag replay and its goldens (tests/golden) run it against Twist recordings.
 # Load with
+#   ros2 launch ea_nav ea_nav.launch.py robot:=turtlebot4 driver:=turtlebot4
 #   ros2 run ea_nav ea_nav_node --ros-args --params-file config/turtlebot4.yaml
-#   ros2 launch ea_nav ea_nav.launch.py params_file:=config/turtlebot4.yaml
 # Units: metres, seconds, m/s, rad/s. Values here override the robot profile's defaults.
 ea_nav:
   ros__parameters:
@@ -47,3 +52,17 @@ ea_nav:
     # checkpoint: /path/to/ea_nav.safetensors
     # A goal [x, y] in metres relative to the start pose (x forward, y left), instead of goal_pose:
     # goal: [2.0, 0.0]
+    # --- beside a robot stack (ea_nav_ros/robot_params.py); the defaults, uncomment to change:
+    # Read /tf and /tf_static: goals in any frame TF connects (map from SLAM/AMCL, ...), placed
+    # again every tick, and the camera mount check against the trained mount.
+    # use_tf: true
+    # A dynamic TF transform older than this [s] cannot place a goal: the robot stops (WARN).
+    # transform_tolerance: 1.0
+    # PoseStamped goals (RViz 2D Goal Pose). Nav2's bt_navigator also listens on goal_pose:
+    # beside Nav2 set it to '' (off) or remap it, so one click does not drive two stacks.
+    # goal_topic: goal_pose
+    # nav2_msgs/action/NavigateToPose server; private (/ea_nav/navigate_to_pose), so it never
+    # collides with bt_navigator's navigate_to_pose. '' switches it off.
+    # action_name: '~/navigate_to_pose'
+    # An action goal without progress (stale input, missing TF, blocked) this long [s] aborts.
+    # action_abort_timeout: 10.0

@@ -154,6 +154,76 @@ def _check_limit(value, name: str) -> float | None:
     return value
 
 
+@dataclass(frozen=True)
+class _StepArgs:
+    goal: np.ndarray  # (2,) float64 m, base frame
+    stamp_s: float
+    tau: float
+    v_max: float | None
+    w_max: float | None
+    turn_rate: float  # rad/s of a stop turn, within w_max
+    margin: float  # m, the stop turn's extra clearance
+
+
+def _check_step_args(
+    embodiment,
+    goal_xy,
+    stamp_s,
+    risk_threshold,
+    correction_threshold,
+    default_tau: float,
+    max_linear_speed,
+    max_angular_speed,
+    stop_turn_rate_rad_s,
+    stop_clear_margin_m,
+    correction_mode,
+) -> _StepArgs:
+    """``Policy.step``'s arguments checked (a ``ValueError``/``TypeError`` naming the argument)
+    and resolved: tau, the limits, the stop-turn rate and margin."""
+    if not isinstance(embodiment, Embodiment):
+        raise TypeError(
+            f'embodiment must be an ea_nav_core.embodiment.Embodiment, got '
+            f'{type(embodiment).__name__}'
+        )
+    goal = np.asarray(goal_xy, dtype=np.float64).reshape(-1)
+    if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+        raise ValueError(f'goal_xy must be 2 finite numbers (m, base frame), got {goal_xy!r}')
+    stamp_s = float(stamp_s)
+    if not math.isfinite(stamp_s):
+        raise ValueError(f'stamp_s must be finite seconds, got {stamp_s!r}')
+    _check_tau(risk_threshold, 'risk_threshold')
+    if correction_mode not in CORRECTION_MODES:
+        raise ValueError(
+            f'correction_mode must be one of {CORRECTION_MODES}, got {correction_mode!r}'
+        )
+    tau = (
+        default_tau
+        if correction_threshold is None
+        else _check_tau(correction_threshold, 'correction_threshold')
+    )
+    v_max = _check_limit(max_linear_speed, 'max_linear_speed')
+    w_max = _check_limit(max_angular_speed, 'max_angular_speed')
+    if stop_turn_rate_rad_s is None:
+        turn_rate = (
+            DEFAULT_STOP_TURN_RATE_RAD_S if w_max is None else DEFAULT_STOP_TURN_FRACTION * w_max
+        )
+    else:
+        turn_rate = float(stop_turn_rate_rad_s)
+        if not math.isfinite(turn_rate) or turn_rate < 0:
+            raise ValueError(
+                f'stop_turn_rate_rad_s must be a finite rate >= 0 rad/s or None, got '
+                f'{stop_turn_rate_rad_s!r}'
+            )
+    if w_max is not None:
+        turn_rate = min(turn_rate, w_max)
+    margin = float(stop_clear_margin_m)
+    if not math.isfinite(margin) or margin < 0:
+        raise ValueError(
+            f'stop_clear_margin_m must be a finite distance >= 0 m, got {stop_clear_margin_m!r}'
+        )
+    return _StepArgs(goal, stamp_s, tau, v_max, w_max, turn_rate, margin)
+
+
 class Policy:
     """Stateful runtime around an ``EANav`` (eval mode, no gradients)."""
 
@@ -243,6 +313,44 @@ class Policy:
             return torch.stack([f.feats for f in frames])[None]  # (1, k, n_f, C)
         return self.model.encode_frames(torch.stack([f.image for f in frames])[None])
 
+    def _tensors(self, rgb, depth_m, goal: np.ndarray, embodiment: Embodiment):
+        """(rgb01 (3, S, S), depth (1, S, S), goal (1, 2), m (1, 4)) on the policy's device."""
+        size = self.cfg.image_size
+        rgb01 = torch.from_numpy(preprocess_rgb(rgb, size)).to(self.device)
+        depth = torch.from_numpy(preprocess_depth(depth_m, size)).to(self.device)
+        goal_t = torch.from_numpy(goal.astype(np.float32)).to(self.device)[None]
+        m = torch.from_numpy(embodiment.as_vector()).to(self.device)[None]
+        return rgb01, depth, goal_t, m
+
+    def _correct(self, out, raw, m, goal_y_m: float, tau: float, turn_rate: float, mode: str):
+        """Risk-Aware Correction on a risky plan: (waypoints, actions, distances, applied angle
+        or None, p_corr, stopped). No feasible bin (or ``mode`` 'stop_only'): a stop turn to the
+        side kept since it began; a non-zero bin rotates the whole plan; distances are
+        predicted again for the final plan when it changed. ``raw``: the plan's (waypoints,
+        actions, distances) as float64 arrays."""
+        raw_wp, raw_act, dist = raw
+        wp, act = raw_wp, raw_act
+        logits = self.model.predict_feasibility_logits(
+            out['context'], out['z_dist'], out['waypoints']
+        )
+        feas = torch.sigmoid(logits)[0].double().cpu().numpy()
+        angle = decode_correction(feas, tau) if mode == 'full' else None
+        stopped = angle is None
+        if stopped:
+            if self._stop_side == 0:
+                self._stop_side = stop_turn_side(feas, goal_y_m)
+            wp = np.zeros_like(raw_wp)
+            act = np.zeros_like(raw_act)
+            act[:, 1] = self._stop_side * turn_rate
+        elif angle != 0.0:
+            wp = rotate_trajectory(raw_wp, angle, origin=(0.0, 0.0))
+            act = waypoints_to_actions(torch.from_numpy(wp), self.cfg.horizon_dt_s).numpy()
+        if stopped or angle != 0.0:
+            wp_t = torch.from_numpy(wp.astype(np.float32)).to(self.device)[None]
+            dist = self.model.predict_distances(out['context'], wp_t, m)[0][0]
+            dist = dist.double().cpu().numpy()
+        return wp, act, dist, angle, feas, stopped
+
     # --- one tick --------------------------------------------------------------------------
     def step(
         self,
@@ -271,56 +379,21 @@ class Policy:
         ``correction_mode`` (used only when ``use_correction``): ``'full'`` rotates a risky plan
         by the decoded bin; ``'stop_only'`` never rotates it, every risky plan is a stop turn."""
         t0 = time.perf_counter()
-        if not isinstance(embodiment, Embodiment):
-            raise TypeError(
-                f'embodiment must be an ea_nav_core.embodiment.Embodiment, got '
-                f'{type(embodiment).__name__}'
-            )
-        goal = np.asarray(goal_xy, dtype=np.float64).reshape(-1)
-        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
-            raise ValueError(f'goal_xy must be 2 finite numbers (m, base frame), got {goal_xy!r}')
-        stamp_s = float(stamp_s)
-        if not math.isfinite(stamp_s):
-            raise ValueError(f'stamp_s must be finite seconds, got {stamp_s!r}')
-        _check_tau(risk_threshold, 'risk_threshold')
-        if correction_mode not in CORRECTION_MODES:
-            raise ValueError(
-                f'correction_mode must be one of {CORRECTION_MODES}, got {correction_mode!r}'
-            )
-        tau = (
-            self.correction_threshold
-            if correction_threshold is None
-            else _check_tau(correction_threshold, 'correction_threshold')
+        args = _check_step_args(
+            embodiment,
+            goal_xy,
+            stamp_s,
+            risk_threshold,
+            correction_threshold,
+            self.correction_threshold,
+            max_linear_speed,
+            max_angular_speed,
+            stop_turn_rate_rad_s,
+            stop_clear_margin_m,
+            correction_mode,
         )
-        v_max = _check_limit(max_linear_speed, 'max_linear_speed')
-        w_max = _check_limit(max_angular_speed, 'max_angular_speed')
-        if stop_turn_rate_rad_s is None:
-            turn_rate = (
-                DEFAULT_STOP_TURN_RATE_RAD_S
-                if w_max is None
-                else DEFAULT_STOP_TURN_FRACTION * w_max
-            )
-        else:
-            turn_rate = float(stop_turn_rate_rad_s)
-            if not math.isfinite(turn_rate) or turn_rate < 0:
-                raise ValueError(
-                    f'stop_turn_rate_rad_s must be a finite rate >= 0 rad/s or None, got '
-                    f'{stop_turn_rate_rad_s!r}'
-                )
-        if w_max is not None:
-            turn_rate = min(turn_rate, w_max)
-        margin = float(stop_clear_margin_m)
-        if not math.isfinite(margin) or margin < 0:
-            raise ValueError(
-                f'stop_clear_margin_m must be a finite distance >= 0 m, got '
-                f'{stop_clear_margin_m!r}'
-            )
-        size = self.cfg.image_size
-        rgb01 = torch.from_numpy(preprocess_rgb(rgb, size)).to(self.device)
-        depth = torch.from_numpy(preprocess_depth(depth_m, size)).to(self.device)
-        m = torch.from_numpy(embodiment.as_vector()).to(self.device)[None]
-        goal_t = torch.from_numpy(goal.astype(np.float32)).to(self.device)[None]
-
+        goal, stamp_s = args.goal, args.stamp_s
+        rgb01, depth, goal_t, m = self._tensors(rgb, depth_m, goal, embodiment)
         with torch.inference_mode():
             self._add_frame(rgb01, stamp_s)
             frames, full = self._select_history(stamp_s)
@@ -330,37 +403,27 @@ class Policy:
             raw_wp = out['waypoints'][0].double().cpu().numpy()
             raw_act = out['actions'][0].double().cpu().numpy()
             raw_dist = out['distances'][0].double().cpu().numpy()
-            gate_m = risk_threshold + (margin if self._stop_side and use_correction else 0.0)
+            gate_m = risk_threshold + (args.margin if self._stop_side and use_correction else 0)
             risky = bool(raw_dist.min() < gate_m)
             wp, act, dist = raw_wp, raw_act, raw_dist
             angle, feas, stopped = None, None, False
             if risky and use_correction:
-                logits = self.model.predict_feasibility_logits(
-                    out['context'], out['z_dist'], out['waypoints']
+                wp, act, dist, angle, feas, stopped = self._correct(
+                    out,
+                    (raw_wp, raw_act, raw_dist),
+                    m,
+                    float(goal[1]),
+                    args.tau,
+                    args.turn_rate,
+                    correction_mode,
                 )
-                feas = torch.sigmoid(logits)[0].double().cpu().numpy()
-                angle = decode_correction(feas, tau) if correction_mode == 'full' else None
-                if angle is None:
-                    stopped = True
-                    if self._stop_side == 0:
-                        self._stop_side = stop_turn_side(feas, float(goal[1]))
-                    wp = np.zeros_like(raw_wp)
-                    act = np.zeros_like(raw_act)
-                    act[:, 1] = self._stop_side * turn_rate
-                elif angle != 0.0:
-                    wp = rotate_trajectory(raw_wp, angle, origin=(0.0, 0.0))
-                    act = waypoints_to_actions(torch.from_numpy(wp), self.cfg.horizon_dt_s).numpy()
-                if stopped or angle != 0.0:
-                    wp_t = torch.from_numpy(wp.astype(np.float32)).to(self.device)[None]
-                    dist = self.model.predict_distances(out['context'], wp_t, m)[0][0]
-                    dist = dist.double().cpu().numpy()
         if not stopped:
             self._stop_side = 0
         v, w = (0.0, float(act[0, 1])) if stopped else (float(act[0, 0]), float(act[0, 1]))
-        if v_max is not None:
-            v = min(max(v, -v_max), v_max)
-        if w_max is not None:
-            w = min(max(w, -w_max), w_max)
+        if args.v_max is not None:
+            v = min(max(v, -args.v_max), args.v_max)
+        if args.w_max is not None:
+            w = min(max(w, -args.w_max), args.w_max)
         return Plan(
             waypoints=wp,
             actions=act,

@@ -12,6 +12,12 @@ The navigation node (``ea_nav_node``)
     ``decision``      the tick's command from ``ea_nav_core.control``
     ``outputs``       cmd_vel, ~/plan, ~/markers, /diagnostics (``msg_adapters.builders``)
     ``watchdog``      the tick deadline
+    ``robot_params``  TF, goal topic and action parameters
+    ``tf``, ``tf_tree``  /tf and /tf_static into a transform tree, the camera mount check
+    ``navigate_action``  the nav2_msgs/action/NavigateToPose server
+    ``drivers``       remap tables per robot driver (the launch file's)
+The Go2 stop relay (``ea_nav_go2_relay``)
+    ``go2_relay``     zero cmd_vel -> the Go2 drivers' StopMove
 The simulated robot (``ea_nav_sim_bridge``)
     ``sim_bridge``    the bridge node; ``sim_bridge_params`` its parameters
     ``sim_rig``       one simulated robot on an exact sensor schedule (no rclpy)

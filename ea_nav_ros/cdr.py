@@ -4,6 +4,7 @@ rclpy messages (sensor_msgs.msg.Image, ...) are what the node publishes and rece
 messages (dataclasses of a `rosbags` typestore) are what `msg_adapters.bags` reads and writes.
 Both sides serialise to the same ROS 2 CDR bytes, so conversion is serialise on one side and
 deserialise on the other; the type name ('sensor_msgs/msg/Image') links the two classes.
+`bag_qos` turns an rclpy QoS profile into the offered-QoS entry a bag stores.
 """
 
 from __future__ import annotations
@@ -16,8 +17,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from msg_adapters.bag_jazzy import qos_profile
+
 __all__ = [
     'CdrError',
+    'bag_qos',
     'cdr_to_rclpy',
     'rclpy_message_class',
     'rclpy_to_cdr',
@@ -115,3 +119,15 @@ def rosbags_to_rclpy(msg: Any, typestore: Typestore | None = None) -> Any:
     except Exception as err:
         raise CdrError(f'cannot serialise rosbags {msgtype}: {type(err).__name__}: {err}') from err
     return cdr_to_rclpy(msgtype, bytes(data))
+
+
+def bag_qos(profile: Any) -> dict:
+    """The offered-QoS entry rosbag2 Jazzy stores for an rclpy ``QoSProfile`` (history, depth,
+    reliability, durability as Jazzy's strings; deadline, lifespan and lease as the infinite
+    durations discovery reports for rclpy's defaults)."""
+    return qos_profile(
+        profile.reliability.name.lower(),
+        profile.durability.name.lower(),
+        int(profile.depth),
+        profile.history.name.lower(),
+    )

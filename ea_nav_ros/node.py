@@ -28,9 +28,15 @@ SIGINT publishes a final zero before the node exits.
 
 from __future__ import annotations
 
-import math
-import signal
+import os
 import sys
+
+from ea_nav_ros import shutdown  # light (signal, threading): installed before torch loads
+
+if __name__ == '__main__' or os.path.basename(sys.argv[0]) == 'ea_nav_node':
+    shutdown.install()  # Ctrl-C is answered from the first line on (ea_nav_ros.shutdown)
+
+import math
 import threading
 import time
 
@@ -40,6 +46,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
@@ -47,18 +54,28 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from ea_nav_core.control import Level, State
-from ea_nav_ros import params
+from ea_nav_ros import params, robot_params
 from ea_nav_ros.decision import tick_decision
+from ea_nav_ros.decoding import LatestDecoder
 from ea_nav_ros.goal import GoalError, GoalTracker
+from ea_nav_ros.input_checks import (
+    MAX_INPUT_PIXELS,
+    OdometryGuard,
+    clean_depth,
+    future_stamp_problem,
+    pair_problem,
+)
 from ea_nav_ros.inputs import ClockWatch, InputBook
 from ea_nav_ros.outputs import STOP_VALUES, Latencies, NodeOutputs, tick_values
 from ea_nav_ros.params import NodeSettings, ParameterError
 from ea_nav_ros.qos import QUIET_SUB
 from ea_nav_ros.sim_time import use_quiet_time_source
-from ea_nav_ros.spinning import TimerGate, raise_keyboard_interrupt, spin, startup_failed
+from ea_nav_ros.spinning import TimerGate, spin, startup_failed
 from ea_nav_ros.startup import StartupError, checkpoint_is_untrained, load_policy, ready_line
 from ea_nav_ros.sync import Frame, RgbDepthPairer
-from ea_nav_ros.watchdog import TickWatchdog
+from ea_nav_ros.tf import MountCheck, TfListener
+from ea_nav_ros.tf_tree import TransformTree
+from ea_nav_ros.watchdog import ClockStall, TickWatchdog
 from msg_adapters import (
     camera_info_to_intrinsics,
     image_to_depth,
@@ -75,10 +92,20 @@ class EANavNode(Node):
     """The ea_nav node. ``policy``: an object with ``reset()`` and ``step(...)`` as
     ``ea_nav_core.policy.Policy``; ``None`` loads the ``checkpoint`` parameter."""
 
-    def __init__(self, *, policy=None, **node_kwargs) -> None:
+    def __init__(self, *, policy=None, watchdog_clock: str = 'wall', **node_kwargs) -> None:
+        """``watchdog_clock``: 'wall' (the default, and what a robot needs: the watchdog sees a
+        stalled /clock too) or 'node', only for a driver that steps the node clock tick by tick
+        itself (the deterministic bag replay), so that a slow machine cannot change what it
+        records."""
+        if watchdog_clock not in ('wall', 'node'):
+            raise ValueError(f"watchdog_clock must be 'wall' or 'node', got {watchdog_clock!r}")
         super().__init__(topics.NODE_NAME, **node_kwargs)
         use_quiet_time_source(self)  # use_sim_time without a busy /clock subscription
         settings = self._settings = self._declare(policy)
+        try:  # TF, the goal topic, the NavigateToPose action (ea_nav_ros.robot_params)
+            self._robot = robot_params.declare_robot_parameters(self)
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from None
         self._lock = threading.Lock()  # guards everything below that callbacks share
         self._inputs = InputBook(
             topics.TOPIC_RGB_COMPRESSED if settings.rgb_compressed else topics.TOPIC_RGB
@@ -89,8 +116,18 @@ class EANavNode(Node):
         self._reset_policy = False  # set by callbacks, done by the control tick
         self._intrinsics: np.ndarray | None = None
         self._time_jump_note: str | None = None
-        self._watchdog = TickWatchdog(settings.tick_deadline_s)
+        self._wall_watchdog = watchdog_clock == 'wall'
+        self._watchdog = TickWatchdog(
+            settings.tick_deadline_s, self._watchdog_now() if self._wall_watchdog else None
+        )
         self._watchdog_reason: str | None = None
+        self._watchdog_zero_ns = 0  # wall time of the watchdog's last zero command
+        self._clock_stall = ClockStall()
+        self._odom_guard = OdometryGuard()
+        self._cmd_vel_peers: str | None = None  # other cmd_vel publishers (a reason) or None
+        self._peers_checked_ns = 0
+        self._cmd_lock = threading.Lock()  # orders commands: nothing follows the final zero
+        self._final_zero_sent = False
         self._latencies = Latencies()
         self._timer_gate = TimerGate()  # stop() closes it before the executor shuts down
         self._tick_lock = threading.Lock()  # held by the running control tick
@@ -103,7 +140,10 @@ class EANavNode(Node):
         self._outputs = NodeOutputs(
             self, cmd_vel_stamped=settings.cmd_vel_stamped, hardware_id=settings.robot
         )
+        # images are decoded off the executor, newest per topic (ea_nav_ros.decoding)
+        self._decoder = LatestDecoder(self._decode_image, self._image_dropped)
         self.input_topics = self._subscribe(settings)
+        self._wire_robot(settings)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         # rclpy converts the period the same way; the replay steps /clock by this many ns.
@@ -117,6 +157,8 @@ class EANavNode(Node):
             settings.control_period_s / 2.0,
             self._on_watchdog,
             callback_group=MutuallyExclusiveCallbackGroup(),
+            # wall time: it fires when /clock stalls or never comes (use_sim_time)
+            clock=Clock(clock_type=ClockType.STEADY_TIME) if self._wall_watchdog else None,
         )
         self.get_logger().info(ready_line(settings, self._inputs.rgb_topic))
 
@@ -156,13 +198,65 @@ class EANavNode(Node):
             topics.TOPIC_ODOM: (Odometry, self._on_odometry, qos_profile_sensor_data),
             topics.TOPIC_GOAL: (PoseStamped, self._on_goal_pose, 10),
         }
+        if not self._robot.goal_topic:
+            del subscriptions[topics.TOPIC_GOAL]  # goal_topic '' (beside Nav2's bt_navigator)
+        topic_names = {topics.TOPIC_GOAL: self._robot.goal_topic}
         resolved = {}
         for name, (msg_type, callback, qos) in subscriptions.items():
             sub = self.create_subscription(
-                msg_type, name, callback, qos, callback_group=group, event_callbacks=quiet
+                msg_type,
+                topic_names.get(name, name),
+                callback,
+                qos,
+                callback_group=group,
+                event_callbacks=quiet,
             )
             resolved[sub.topic_name] = name
         return resolved
+
+    def _wire_robot(self, settings: NodeSettings) -> None:
+        """TF buffer, camera mount check and the NavigateToPose server (robot_params)."""
+        from ea_nav_core.embodiment import robot_profile
+
+        self._tf_tree = TransformTree()
+        self._tf_listener = None
+        self._camera_frame = topics.COLOR_FRAME  # then the RGB header's frame_id
+        profile = robot_profile(settings.robot)
+        self._mount = MountCheck(profile.camera_height, profile.camera_pitch_deg)
+        if self._robot.use_tf:
+            self._tf_listener = TfListener(self, self._tf_tree, self._lock)
+        self._action = None
+        if self._robot.action_name:
+            from ea_nav_ros.navigate_action import NavigateToPoseServer
+
+            self._action = NavigateToPoseServer(
+                self,
+                self._robot.action_name,
+                set_goal=self._action_set_goal,
+                clear_goal=self.clear_goal,
+                abort_timeout_s=self._robot.action_abort_timeout,
+                max_linear_speed=lambda: self._settings.max_linear_speed,
+                callback_group=ReentrantCallbackGroup(),
+            )
+
+    def _action_set_goal(self, pose: PoseStamped) -> str:
+        """The NavigateToPose goal becomes the node's goal; GoalError (a ValueError) if not."""
+        x, y = float(pose.pose.position.x), float(pose.pose.position.y)
+        with self._lock:
+            line = self._goal.from_goal_pose(
+                pose.header.frame_id, x, y, self._goal_tf_tree(), source='NavigateToPose'
+            )
+            self._new_goal_locked(line)
+        return line
+
+    def _goal_tf_tree(self) -> TransformTree | None:
+        """The TF tree goals in other frames are placed with; None with use_tf false."""
+        return self._tf_tree if self._tf_listener is not None else None
+
+    def clear_goal(self) -> None:
+        """Drop the goal (action cancel, end): the next tick publishes zero."""
+        with self._lock:
+            self._goal.clear()
 
     # ------------------------------------------------------------------ read-only views
     @property
@@ -201,6 +295,8 @@ class EANavNode(Node):
             self._watchdog.deadline_s = new.tick_deadline_s
             if 'goal' in updates and new.goal is not None:
                 self._new_goal_locked(self._goal.request_param_goal(new.goal))
+        if 'goal' in updates and new.goal is not None and self._action is not None:
+            self._action.superseded('the goal parameter')
         changed = ', '.join(f'{name}={value!r}' for name, value in updates.items())
         self.get_logger().info(f'parameters updated, effective next tick: {changed}')
 
@@ -218,7 +314,9 @@ class EANavNode(Node):
             self._pairer.reset()
             self._goal.forget_pose()
             self._inputs.forget_stamps()
-            self._watchdog.reset()
+            self._odom_guard.reset()
+            if not self._wall_watchdog:
+                self._watchdog.reset()  # its readings were on the clock that jumped
             self._reset_policy = True  # done by the tick thread, never during a step
             self.get_logger().warn(self._time_jump_note)
         return now_ns
@@ -229,25 +327,47 @@ class EANavNode(Node):
         if warning is not None:
             self.get_logger().warn(warning)
 
-    def _on_image(self, msg, topic: str, decode, add) -> None:
+    def _on_image(self, msg, topic: str, decode, add, arrival_ns: int) -> None:
+        """Decode (on the decoder thread), check and store one image (module docstring)."""
         try:
-            data = decode(msg)
+            data = decode(msg, max_pixels=MAX_INPUT_PIXELS)  # refused from the header if larger
             stamp = stamp_to_ns(msg.header.stamp)
+            if data.ndim == 2:  # depth
+                problem = clean_depth(data)
+                if problem is not None:
+                    raise ValueError(problem)
         except Exception as exc:  # AdapterError; anything else must not kill the node either
             self._malformed(topic, exc)
             return
-        frame = Frame(stamp, time.monotonic_ns(), data)
+        frame = Frame(stamp, arrival_ns, data)
         with self._lock:
-            self._note_time_locked()
-            add(frame)  # the pairer itself never lets an older frame replace a newer pair
-            in_order = self._inputs.in_order(topic, stamp, self._settings.sensor_timeout)
-            self._inputs.good(topic, stamp if in_order else None)
+            now_ns = self._note_time_locked()
+            problem = future_stamp_problem(stamp, now_ns, self._settings.sensor_timeout)
+            if problem is None:
+                add(frame)  # the pairer itself never lets an older frame replace a newer pair
+                in_order = self._inputs.in_order(topic, stamp, self._settings.sensor_timeout)
+                self._inputs.good(topic, stamp if in_order else None)
+        if problem is not None:  # kept out of the pairer: it would block every later pair
+            self._malformed(topic, ValueError(problem))
 
     def _on_rgb(self, msg) -> None:
-        self._on_image(msg, self._inputs.rgb_topic, image_to_rgb, self._pairer.add_rgb)
+        self._camera_frame = msg.header.frame_id or self._camera_frame  # the mount check's
+        self._decoder.submit(self._inputs.rgb_topic, msg, time.monotonic_ns())
 
     def _on_depth(self, msg) -> None:
-        self._on_image(msg, topics.TOPIC_DEPTH, image_to_depth, self._pairer.add_depth)
+        self._decoder.submit(topics.TOPIC_DEPTH, msg, time.monotonic_ns())
+
+    def _decode_image(self, topic: str, msg, arrival_ns: int) -> None:
+        """The decoder thread's handler (ea_nav_ros.decoding)."""
+        if topic == topics.TOPIC_DEPTH:
+            self._on_image(msg, topic, image_to_depth, self._pairer.add_depth, arrival_ns)
+        else:
+            self._on_image(msg, topic, image_to_rgb, self._pairer.add_rgb, arrival_ns)
+
+    def _image_dropped(self, topic: str) -> None:
+        """A newer image replaced this topic's pending one before it was decoded."""
+        with self._lock:
+            self._inputs[topic].received += 1
 
     def _on_camera_info(self, msg: CameraInfo) -> None:
         try:
@@ -270,15 +390,29 @@ class EANavNode(Node):
             self._malformed(topics.TOPIC_ODOM, exc)
             return
         with self._lock:
-            self._note_time_locked()
+            now_ns = self._note_time_locked()
             if not self._inputs.in_order(topics.TOPIC_ODOM, stamp, self._settings.sensor_timeout):
                 self._inputs[topics.TOPIC_ODOM].received += 1  # overtaken by a newer message: drop
                 return
-            placed = self._goal.on_pose(
-                pose, msg.header.frame_id, msg.child_frame_id, self._settings.goal
+            problem = future_stamp_problem(stamp, now_ns, self._settings.sensor_timeout)
+            restarted = False
+            if problem is None:
+                problem, restarted = self._odom_guard.check(pose[0], pose[1], stamp)
+            if restarted:
+                self._goal.forget_pose()
+            if problem is None:
+                placed = self._goal.on_pose(
+                    pose, msg.header.frame_id, msg.child_frame_id, self._settings.goal
+                )
+                self._new_goal_locked(placed)
+                self._inputs.good(topics.TOPIC_ODOM, stamp)
+        if problem is not None:
+            self._malformed(topics.TOPIC_ODOM, ValueError(problem))
+        elif restarted:
+            self.get_logger().warn(
+                f'odometry restarted at ({pose[0]:.3f}, {pose[1]:.3f}) m: accepted after it '
+                'stayed consistent; the goal stays where it was in odom'
             )
-            self._new_goal_locked(placed)
-            self._inputs.good(topics.TOPIC_ODOM, stamp)
 
     def _on_goal_pose(self, msg: PoseStamped) -> None:
         frame = msg.header.frame_id
@@ -286,12 +420,17 @@ class EANavNode(Node):
         with self._lock:
             self._inputs[topics.TOPIC_GOAL].received += 1
             try:
-                self._new_goal_locked(self._goal.from_goal_pose(frame, x, y))
-                return
+                line = self._goal.from_goal_pose(frame, x, y, self._goal_tf_tree())
+                self._new_goal_locked(line)
             except GoalError as exc:
                 reason = str(exc)
                 self._inputs[topics.TOPIC_GOAL].malformed += 1
-        self.get_logger().warn(f'{reason}; keeping the previous goal')
+            else:
+                reason = None
+        if reason is not None:
+            self.get_logger().warn(f'{reason}; keeping the previous goal')
+        elif self._action is not None:
+            self._action.superseded(self._robot.goal_topic)
 
     def _new_goal_locked(self, log_line: str | None) -> None:
         """A goal was set (``log_line`` not None): the policy starts afresh on the next tick."""
@@ -306,6 +445,7 @@ class EANavNode(Node):
         Call before shutting the executor down, so that no tick publishes into a context that
         is going away. Returns False when a callback was still running after ``timeout_s``.
         """
+        self._decoder.close(timeout_s)
         return self._timer_gate.stop(timeout_s)
 
     def _on_control_tick(self) -> None:
@@ -330,13 +470,24 @@ class EANavNode(Node):
             now_ns = self._note_time_locked()
             settings = self._settings
             reasons = self._inputs.stale_reasons(now_ns, settings, self._pairer.pair is not None)
+            reasons = self._more_reasons_locked(reasons, now_ns, settings)
+            tf_reason = self._goal.refresh(
+                self._tf_tree, now_ns, self._robot.transform_tolerance
+            )  # a goal in map, ...: placed through TF every tick
+            if tf_reason is not None:
+                reasons = [*reasons, tf_reason]
+            mount_line = self._check_mount_locked()
+            pose, odom_frame = self._goal.pose, self._goal.odom_frame
             ages = self._inputs.ages(now_ns)
             pair = self._pairer.pair
             goal_base = None if self._goal.goal_base is None else self._goal.goal_base.copy()
             time_jump_note, self._time_jump_note = self._time_jump_note, None
             reset_policy, self._reset_policy = self._reset_policy, False
             base_frame = self._goal.base_frame
-        self._watchdog.tick_started(now_ns)
+        self._watchdog.tick_started(self._watchdog_now(now_ns))
+        if mount_line is not None:
+            log = self.get_logger()
+            (log.warn if self._mount.differs else log.info)(mount_line)
         if reset_policy:
             self._policy.reset()
         decision, plan = tick_decision(self._policy, pair, goal_base, reasons, settings)
@@ -351,11 +502,14 @@ class EANavNode(Node):
         if time_jump_note is not None:
             message = f'{time_jump_note}; {message}'
             level = max(level, Level.WARN)
-        if self._watchdog.tick_finished(self.get_clock().now().nanoseconds):
+        if self._watchdog.tick_finished(self._watchdog_now()):
             cmd = (0.0, 0.0)
             state, level = 'watchdog_stop', Level.WARN
             message = f'{self._watchdog_reason or "tick overran"}; its command was dropped'
-        self._publish_cmd(cmd, now_ns, base_frame)
+        if not self._publish_cmd(cmd, now_ns, base_frame):
+            return  # the final zero went out: shutting down
+        if self._action is not None:
+            self._action.on_tick(state, message, goal_base, pose, odom_frame, now_ns)
         tick_s = time.perf_counter() - wall_start
         frame_latency_s = None
         if pair is not None and plan is not None:
@@ -368,6 +522,38 @@ class EANavNode(Node):
             self.last_plan = plan
             self.last_state = str(state)
             self.tick_count += 1
+
+    def _more_reasons_locked(self, reasons: list[str], now_ns: int, settings) -> list[str]:
+        """The stale reasons plus a frozen or mismatched RGB/depth pair and a second cmd_vel
+        publisher (ea_nav_ros.input_checks)."""
+        if not reasons:
+            pairer = self._pairer
+            problem = pair_problem(
+                pairer.pair,
+                now_ns,
+                settings.sensor_timeout,
+                settings.sync_slop,
+                pairer.latest_rgb,
+                pairer.latest_depth,
+            )
+            if problem is not None:
+                reasons = [problem]
+        if self._cmd_vel_peers is not None:
+            reasons = [*reasons, self._cmd_vel_peers]
+        return reasons
+
+    def _watchdog_now(self, node_ns: int | None = None) -> int:
+        """The watchdog's clock [ns]: wall (monotonic), or the node clock (``watchdog_clock``)."""
+        if self._wall_watchdog:
+            return time.monotonic_ns()
+        return self.get_clock().now().nanoseconds if node_ns is None else node_ns
+
+    def _check_mount_locked(self) -> str | None:
+        """Every 10th tick: the camera mount from TF against the trained one (a line to log
+        when the verdict changed)."""
+        if self._tf_listener is None or self.tick_count % 10 != 0 or not len(self._tf_tree):
+            return None
+        return self._mount.check(self._tf_tree, self._goal.base_frame, self._camera_frame)
 
     def _tick_values(self, plan, cmd, state, tick_s, frame_latency_s) -> dict[str, str]:
         with self._lock:
@@ -386,61 +572,125 @@ class EANavNode(Node):
             )
 
     # ------------------------------------------------------------------ outputs
-    def _publish_cmd(self, cmd, now_ns: int, base_frame: str) -> None:
-        self._outputs.publish_cmd(cmd, now_ns, base_frame)
+    def _publish_cmd(self, cmd, now_ns: int, base_frame: str, final: bool = False) -> bool:
+        """Publish ``cmd``; False (nothing sent) once the final zero went out. ``final``: this
+        is the final zero (it stays the last command, whatever a running tick does)."""
+        with self._cmd_lock:
+            if self._final_zero_sent:
+                return False
+            self._final_zero_sent = final
+            self._outputs.publish_cmd(cmd, now_ns, base_frame)
         with self._lock:
             self.commands_published += 1
+        return True
 
-    def publish_zero(self, reason: str) -> None:
+    def publish_zero(self, reason: str, state: str = 'stopped', final: bool = False) -> None:
         """Publish one zero command and a diagnostic saying why (watchdog, shutdown)."""
         now_ns = self.get_clock().now().nanoseconds
-        self._publish_cmd((0.0, 0.0), now_ns, self._goal.base_frame)
-        self._outputs.publish_diagnostics(Level.WARN, reason, STOP_VALUES, now_ns)
+        if self._publish_cmd((0.0, 0.0), now_ns, self._goal.base_frame, final=final):
+            values = {**STOP_VALUES, 'state': state}
+            self._outputs.publish_diagnostics(Level.WARN, reason, values, now_ns)
 
     # ------------------------------------------------------------------ watchdog
     def _on_watchdog(self) -> None:
+        """Every half control period, on wall time (steady clock): while the control loop has
+        lapsed (a tick overran, or no tick came: /clock stalled or never came), a zero command
+        and a WARN every control period; also the cmd_vel publisher check."""
         if not self._timer_gate.enter():
             return
         try:
-            reason = self._watchdog.check(self.get_clock().now().nanoseconds)
+            wall_ns = time.monotonic_ns()
+            node_ns = self.get_clock().now().nanoseconds
+            stall_s = self._clock_stall.note(node_ns, wall_ns)
+            self._check_cmd_vel_peers(wall_ns)
+            new = self._watchdog.check(self._watchdog_now(node_ns))
+            reason = self._watchdog.reason
             if reason is None:
                 return
+            if self._wall_watchdog and self.get_clock().ros_time_is_active:
+                if node_ns == 0:
+                    reason += '; use_sim_time is true and no /clock has arrived'
+                elif stall_s >= self._settings.control_period_s:
+                    reason += (
+                        f'; use_sim_time is true and the node clock has not advanced for '
+                        f'{stall_s:.3f} s: /clock stalled?'
+                    )
             self._watchdog_reason = reason
-            self.get_logger().error(f'watchdog: {reason}; publishing zero velocity')
-            self.publish_zero(f'watchdog: {reason}; zero velocity published')
+            if new is not None:
+                self.get_logger().error(f'watchdog: {reason}; publishing zero velocity')
+            if new is not None or wall_ns - self._watchdog_zero_ns >= 0.9 * self.control_period_ns:
+                self._watchdog_zero_ns = wall_ns
+                self.publish_zero(f'watchdog: {reason}; zero velocity published', 'watchdog_stop')
         finally:
             self._timer_gate.leave()
 
+    def _check_cmd_vel_peers(self, wall_ns: int) -> None:
+        """Twice a second: does another node publish on our cmd_vel? Then the ticks stop the
+        robot with a WARN naming the publishers, until it is gone (two commanders interleave
+        their commands; neither may drive)."""
+        if wall_ns - self._peers_checked_ns < 500_000_000:
+            return
+        self._peers_checked_ns = wall_ns
+        topic = self._outputs.cmd_vel.topic_name
+        infos = self.get_publishers_info_by_topic(topic)
+        reason = None
+        if len(infos) > 1:
+            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
+            reason = (
+                f'{topic} has {len(infos)} publishers ({", ".join(names)}): another node '
+                'commands the robot; zero velocity until ea_nav is the only one'
+            )
+        with self._lock:
+            changed, self._cmd_vel_peers = reason != self._cmd_vel_peers, reason
+        if changed and reason is not None:
+            self.get_logger().warn(reason)
+        elif changed:
+            self.get_logger().info(f'{topic}: ea_nav is its only publisher again')
+
     def stop_for_shutdown(self, timeout_s: float = 0.5) -> None:
-        """Final zero command; waits (bounded) until reliable subscribers acknowledged it."""
+        """Final zero command (nothing is published on cmd_vel after it); waits (bounded) until
+        reliable subscribers acknowledged it."""
         try:
-            self.publish_zero('shutting down: final zero velocity')
+            self.publish_zero('shutting down: final zero velocity', final=True)
             self._outputs.cmd_vel.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
         except Exception as exc:  # a dead context must not turn shutdown into a traceback
             print(f'ea_nav: could not publish the final zero command: {exc}', file=sys.stderr)
 
 
 def main(args=None) -> int:
-    """Console entry ``ea_nav_node``. Exit code 0 on Ctrl-C, 1 when the node cannot start."""
-    # rclpy's own SIGINT handler would shut the context down before the final zero command
-    # could be sent, so Ctrl-C and SIGTERM raise KeyboardInterrupt here instead.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, raise_keyboard_interrupt)
+    """Console entry ``ea_nav_node``. Exit code 0 on Ctrl-C or SIGTERM, 1 when the node cannot
+    start. Signals: ``ea_nav_ros.shutdown`` (rclpy's own SIGINT handler would shut the context
+    down before the final zero command could be sent, so it is off)."""
+    signals = shutdown.install()
+    signals.enter(shutdown.Phase.STARTING)
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = EANavNode()
+        signals.enter(shutdown.Phase.RUNNING)
     except StartupError as exc:
         return startup_failed(topics.NODE_NAME, exc)
     except KeyboardInterrupt:
+        print(
+            f'{topics.NODE_NAME}: {signals.signal_name or "SIGINT"} during start-up, no command '
+            'was published; exiting',
+            file=sys.stderr,
+        )
         rclpy.try_shutdown()
         return 0
 
     def final_zero() -> None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signals.enter(shutdown.Phase.STOPPING)
+        node.stop_for_shutdown()  # first: no tick can publish after it
         node.stop(timeout_s=1.0)
-        node.stop_for_shutdown()
 
-    return spin(node, num_threads=3, before_shutdown=final_zero)
+    code = spin(node, num_threads=3, before_shutdown=final_zero, stop=signals.requested)
+    busy = [t for t in threading.enumerate() if not t.daemon and t is not threading.main_thread()]
+    if busy:  # a callback that never returns (a hung model): exit without joining it
+        print(f'{topics.NODE_NAME}: a callback is still running; exiting', file=sys.stderr)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
 
 
 if __name__ == '__main__':

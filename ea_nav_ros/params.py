@@ -30,6 +30,7 @@ from ea_nav_core.checkpoints import default_checkpoint_path
 from ea_nav_core.control import DEFAULT_GOAL_TOLERANCE_M, DEFAULT_RISK_THRESHOLD_M
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
 from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD  # the one default of tau
+from ea_nav_ros.input_checks import MAX_GOAL_DISTANCE_M
 
 __all__ = [
     'DEFAULT_CORRECTION_THRESHOLD',
@@ -346,6 +347,11 @@ def _goal_tuple(value) -> tuple[float, float] | None:
     if len(goal) != 2 or not all(math.isfinite(v) for v in goal):
         raise ValueError(
             f'parameter goal must be two finite numbers [x, y] in metres, got {list(value)!r}'
+        )
+    if math.hypot(*goal) > MAX_GOAL_DISTANCE_M:
+        raise ValueError(
+            f'parameter goal {list(goal)!r} is {math.hypot(*goal):.3g} m away, more than '
+            f'{MAX_GOAL_DISTANCE_M:g} m (ea_nav is a local planner: a unit or frame error?)'
         )
     return goal  # type: ignore[return-value]
 

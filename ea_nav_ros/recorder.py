@@ -12,7 +12,14 @@ sim time + ``--epoch``):
 ``camera/color/image_raw`` Image rgb8, ``camera/depth/image_rect_raw`` Image 16UC1 mm
 (0 = no return), ``camera/color/camera_info`` CameraInfo, ``odom`` Odometry odom -> base_link,
 ``goal_pose`` PoseStamped in odom (once, first message), ``cmd_vel`` Twist (what the expert
-commanded; ``ea-nav-replay`` never feeds it back to the node).
+commanded; ``ea-nav-replay`` never feeds it back to the node), and, as the sim bridge publishes
+them with ``publish_tf`` (default on; ``--no-tf`` leaves them out), ``/tf`` TFMessage odom ->
+base_link with each odometry message and ``/tf_static`` base_link -> camera_link -> the two
+optical frames (the simulated camera mount; once, at the start).
+
+The bag is written as rosbag2 Jazzy writes it (``msg_adapters.bag_jazzy``): names stored
+absolute (``/odom``), and each topic's offered QoS is the profile the sim bridge publishes it
+with (``RECORDED_QOS``: sensor data for the camera and odometry, latched goal, tf2's profiles).
 
 Rates per robot (``RECORDING_RATES``, overridable): a TurtleBot 4's Create 3 base publishes
 odometry at 20 Hz and its camera runs at 15 fps; a Go2's sport-mode state gives odometry at
@@ -27,9 +34,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 
 from ea_nav_core.sim import Expert
 from ea_nav_core.sim.worlds import route_taken
+from ea_nav_ros.cdr import bag_qos, rclpy_to_cdr
+from ea_nav_ros.qos import LATCHED
 from ea_nav_ros.sim_rig import (
     DEFAULT_RIG,
     RigConfig,
@@ -38,12 +48,45 @@ from ea_nav_ros.sim_rig import (
     goal_message,
     sensor_messages,
 )
+from ea_nav_ros.tf import (
+    TF_QOS,
+    TF_STATIC_QOS,
+    TOPIC_TF,
+    TOPIC_TF_STATIC,
+    camera_mount_transforms,
+    transform_stamped,
+)
 from msg_adapters import builders
 from msg_adapters.bags import BAG_EPOCH_NS, BagWriter, jazzy_typestore
 from msg_adapters.stamps import NS_PER_S
-from msg_adapters.topics import TOPIC_CMD_VEL, TOPIC_GOAL
+from msg_adapters.topics import (
+    BASE_FRAME,
+    COLOR_FRAME,
+    DEPTH_FRAME,
+    TOPIC_CAMERA_INFO,
+    TOPIC_CMD_VEL,
+    TOPIC_DEPTH,
+    TOPIC_GOAL,
+    TOPIC_ODOM,
+    TOPIC_RGB,
+)
 
-__all__ = ['RECORDING_RATES', 'Recording', 'record_episode', 'main']
+__all__ = ['RECORDED_QOS', 'RECORDING_RATES', 'Recording', 'record_episode', 'main']
+
+# topic -> the QoS the sim bridge publishes it with: what a recording of the bridge shows
+RECORDED_QOS = {
+    topic: bag_qos(profile)
+    for topic, profile in (
+        (TOPIC_RGB, qos_profile_sensor_data),
+        (TOPIC_DEPTH, qos_profile_sensor_data),
+        (TOPIC_CAMERA_INFO, qos_profile_sensor_data),
+        (TOPIC_ODOM, qos_profile_sensor_data),
+        (TOPIC_GOAL, LATCHED),
+        (TOPIC_CMD_VEL, QoSProfile(depth=10)),  # a controller's default publisher
+        (TOPIC_TF, TF_QOS),
+        (TOPIC_TF_STATIC, TF_STATIC_QOS),
+    )
+}
 
 # robot -> (camera_rate_hz, odom_rate_hz)
 RECORDING_RATES = {'turtlebot4': (15, 20), 'go2': (30, 50), 'turtlebot3_burger': (15, 30)}
@@ -71,11 +114,14 @@ def record_episode(
     control_rate_hz: int = 10,
     epoch_ns: int = BAG_EPOCH_NS,
     stop_after_arrival_s: float = 0.5,
+    publish_tf: bool = True,
 ) -> Recording:
     """Drive ``config``'s body with the expert and write ``seconds`` of it to the bag ``out``.
 
     ``start_after_s`` of sim time are driven first without recording (to start the bag near
     the interesting part); recording stops ``stop_after_arrival_s`` after the goal is reached.
+    ``publish_tf`` records ``/tf`` and ``/tf_static`` as the bridge's parameter of that name
+    publishes them.
     """
     if seconds <= 0.0 or start_after_s < 0.0:
         raise ValueError(
@@ -103,8 +149,10 @@ def record_episode(
     typestore = jazzy_typestore()
     custom = _metadata(config, rig, start_after_s)
     recording = Recording(Path(out))
-    with BagWriter(out, typestore=typestore, custom_data=custom) as writer:
-        first_ns, last_ns = _drive(rig, expert, writer, typestore, window, control_rate_hz)
+    with BagWriter(out, typestore=typestore, custom_data=custom, qos=RECORDED_QOS) as writer:
+        first_ns, last_ns = _drive(
+            rig, expert, writer, typestore, window, control_rate_hz, publish_tf
+        )
         recording.counts = dict(writer.message_counts)
     recording.seconds = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
     recording.arrived = rig.arrival_ns is not None
@@ -138,7 +186,46 @@ def _metadata(config: RigConfig, rig: SimRig, start_after_s: float) -> dict[str,
     )
 
 
-def _drive(rig: SimRig, expert, writer, typestore, window: _Window, control_rate_hz: int):
+def _mount_message(rig: SimRig, stamp_ns: int):
+    """/tf_static as the sim bridge publishes it: base_link -> camera_link -> the optical
+    frames, where the simulator put the camera (half a body length ahead, the profile's
+    height and pitch)."""
+    from tf2_msgs.msg import TFMessage  # generated by scripts/build_interfaces.py or apt
+
+    profile = rig.profile
+    return TFMessage(
+        transforms=camera_mount_transforms(
+            BASE_FRAME,
+            (COLOR_FRAME, DEPTH_FRAME),
+            profile.embodiment.length / 2.0,
+            profile.camera_height,
+            profile.camera_pitch_deg,
+            stamp_ns,
+        )
+    )
+
+
+def _odom_tf_message(odom):
+    """/tf odom -> base_link from a (rosbags) odometry message, as the bridge publishes it."""
+    from tf2_msgs.msg import TFMessage
+
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    stamp_ns = odom.header.stamp.sec * NS_PER_S + odom.header.stamp.nanosec
+    transform = transform_stamped(
+        odom.header.frame_id, odom.child_frame_id, stamp_ns, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
+    )
+    return TFMessage(transforms=[transform])
+
+
+def _drive(
+    rig: SimRig,
+    expert,
+    writer,
+    typestore,
+    window: _Window,
+    control_rate_hz: int,
+    publish_tf: bool = True,
+):
     """Step the rig under the expert, writing what falls in ``window``; returns the first and
     last log time written [ns] (None, 0 when nothing was)."""
     control_every = rig.config.base_rate_hz // control_rate_hz
@@ -147,7 +234,11 @@ def _drive(rig: SimRig, expert, writer, typestore, window: _Window, control_rate
 
     def write(topic: str, stamp_ns: int, msg) -> None:
         nonlocal first_ns, last_ns
-        writer.write(topic, stamp_ns, msg)
+        if hasattr(msg, '__msgtype__'):
+            writer.write(topic, stamp_ns, msg)
+        else:  # an rclpy message (the tf ones, built as the bridge builds them)
+            msgtype, data = rclpy_to_cdr(msg)
+            writer.write_raw(topic, msgtype, stamp_ns, data)
         first_ns = stamp_ns if first_ns is None else first_ns
         last_ns = stamp_ns
 
@@ -158,6 +249,8 @@ def _drive(rig: SimRig, expert, writer, typestore, window: _Window, control_rate
         recording = now >= window.start_ns
         if recording and first_ns is None:
             write(TOPIC_GOAL, stamp_ns, goal_message(rig, stamp_ns, typestore))
+            if publish_tf:
+                write(TOPIC_TF_STATIC, stamp_ns, _mount_message(rig, stamp_ns))
         if rig.step_index % control_every == 0:
             x, y, yaw = rig.sim.pose
             v, w = expert.act(x, y, yaw, rig.sim.v, rig.sim.w)
@@ -168,6 +261,8 @@ def _drive(rig: SimRig, expert, writer, typestore, window: _Window, control_rate
             event.stamp_ns = stamp_ns
             for topic, msg in sensor_messages(rig, event, typestore):
                 write(topic, event.stamp_ns, msg)
+                if publish_tf and topic == TOPIC_ODOM:
+                    write(TOPIC_TF, event.stamp_ns, _odom_tf_message(msg))
         if rig.arrival_ns is not None and now >= rig.arrival_ns + window.stop_after_arrival_ns:
             break
         if now + rig.sim.dt_s * NS_PER_S > window.end_ns + 1:
@@ -211,14 +306,33 @@ def main(argv: list[str] | None = None) -> int:
         default=0.003,
         help='depth noise sigma = this * z^2 [m] (D435-like 0.003)',
     )
+    parser.add_argument(
+        '--embodiment',
+        help="the body as L,W,H,P_max metres instead of the robot's (the camera sits at "
+        'half the length, at most 0.95 H high)',
+    )
+    parser.add_argument('--hfov', type=float, default=87.0, help='camera horizontal FOV [deg]')
+    parser.add_argument(
+        '--no-tf', action='store_true', help='leave out /tf and /tf_static (publish_tf off)'
+    )
     args = parser.parse_args(argv)
     camera_rate, odom_rate = RECORDING_RATES.get(args.robot, (15, 30))
     try:
+        body = None
+        if args.embodiment:
+            try:
+                body = tuple(float(v) for v in args.embodiment.split(','))
+            except ValueError:
+                body = ()
+            if len(body) != 4:
+                raise ValueError(f'--embodiment {args.embodiment!r} is not L,W,H,P_max metres')
         config = RigConfig(
             world=args.world,
             seed=args.seed,
             robot=args.robot,
             body_scale=args.body_scale,
+            embodiment=body,
+            hfov_deg=args.hfov,
             image_width=args.width,
             image_height=args.height,
             camera_rate_hz=args.camera_rate or camera_rate,
@@ -231,6 +345,7 @@ def main(argv: list[str] | None = None) -> int:
             args.seconds,
             start_after_s=args.start_after,
             control_rate_hz=args.control_rate,
+            publish_tf=not args.no_tf,
         )
     except ValueError as exc:
         print(f'recorder: {exc}', file=sys.stderr)

@@ -12,6 +12,8 @@ relative names (remappable). Parameters: ``ea_nav_ros.sim_bridge_params``.
 | ``odom`` | nav_msgs/Odometry odom -> base_link | ``odom_rate_hz`` (30) |
 | ``goal_pose`` | geometry_msgs/PoseStamped, odom, transient local | start, new subscribers |
 | ``/clock`` | rosgraph_msgs/Clock | with every sensor message, when ``publish_clock`` |
+| ``/tf`` | tf2_msgs/TFMessage odom -> base_link (the odometry pose) | odom rate, ``publish_tf`` |
+| ``/tf_static`` | base_link -> camera_link -> both optical frames, transient local | start |
 | ``~/status`` | std_msgs/String, one JSON object | ``status_rate_hz`` + on collision/arrival |
 
 and subscribes ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with ``cmd_vel_stamped``). A
@@ -61,9 +63,13 @@ from ea_nav_ros.sim_bridge_params import declare_bridge_parameters, rig_config
 from ea_nav_ros.sim_rig import SimRig, goal_message, sensor_messages
 from ea_nav_ros.sim_time import use_quiet_time_source
 from ea_nav_ros.spinning import spin, startup_failed
+from ea_nav_ros.tf import camera_mount_transforms, transform_stamped
 from msg_adapters import builders
-from msg_adapters.stamps import NS_PER_S
+from msg_adapters.stamps import NS_PER_S, stamp_to_ns
 from msg_adapters.topics import (
+    BASE_FRAME,
+    COLOR_FRAME,
+    DEPTH_FRAME,
     SIM_BRIDGE_NODE_NAME,
     TOPIC_CAMERA_INFO,
     TOPIC_CLOCK,
@@ -137,6 +143,7 @@ class SimBridge(Node):
     def _set_timing(self, values: dict) -> None:
         """Sim time against wall time: rates, lockstep and the cmd_vel timeout."""
         self._publish_clock = bool(values['publish_clock'])
+        self._publish_tf = bool(values['publish_tf'])
         self._rtf = float(values['real_time_factor'])
         self._lockstep = bool(values['lockstep'])
         self._holding = bool(values['wait_for_controller'])
@@ -171,6 +178,29 @@ class SimBridge(Node):
             else None
         )
         self._status_pub = self.create_publisher(String, TOPIC_SIM_STATUS, 10, **QUIET_PUB)
+        self._tf_pub = self._tf_static_pub = None
+        if self._publish_tf:
+            from tf2_msgs.msg import TFMessage
+
+            from ea_nav_ros.tf import TF_QOS, TF_STATIC_QOS, TOPIC_TF, TOPIC_TF_STATIC
+
+            self._tf_pub = self.create_publisher(TFMessage, TOPIC_TF, TF_QOS, **QUIET_PUB)
+            self._tf_static_pub = self.create_publisher(
+                TFMessage, TOPIC_TF_STATIC, TF_STATIC_QOS, **QUIET_PUB
+            )
+            self._tf_static_pub.publish(TFMessage(transforms=self._mount_transforms()))
+
+    def _mount_transforms(self) -> list:
+        """base_link -> camera_link -> the optical frames: where the simulator's camera is."""
+        profile = self.rig_config.profile()
+        return camera_mount_transforms(
+            BASE_FRAME,
+            (COLOR_FRAME, DEPTH_FRAME),
+            profile.embodiment.length / 2.0,  # the simulator's camera_forward_m default
+            profile.camera_height,
+            profile.camera_pitch_deg,
+            self._stamp_offset_ns,
+        )
 
     def _ready_line(self) -> str:
         e, cfg = self.rig.profile.embodiment, self.rig_config
@@ -294,6 +324,8 @@ class SimBridge(Node):
         event.stamp_ns = stamp_ns
         for topic, msg in sensor_messages(self.rig, event):
             self._pubs[topic].publish(msg)
+            if topic == TOPIC_ODOM and self._tf_pub is not None:  # odom -> base_link, same pose
+                self._publish_odom_tf(msg)
         self._publish_clock_ns(stamp_ns)
         self.events_published += 1
         rig = self.rig
@@ -318,6 +350,19 @@ class SimBridge(Node):
             self._publish_status(note)
             while self._next_status_ns <= rig.now_ns:
                 self._next_status_ns += self._status_period_ns
+
+    def _publish_odom_tf(self, odom) -> None:
+        from tf2_msgs.msg import TFMessage
+
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        transform = transform_stamped(
+            odom.header.frame_id,
+            odom.child_frame_id,
+            stamp_to_ns(odom.header.stamp),
+            (p.x, p.y, p.z),
+            (q.x, q.y, q.z, q.w),
+        )
+        self._tf_pub.publish(TFMessage(transforms=[transform]))
 
     def _publish_clock_ns(self, stamp_ns: int) -> None:
         if self._clock_pub is not None:

@@ -91,6 +91,13 @@ def bridge_parameters(robot: str) -> dict[str, tuple[Any, Any]]:
             _double('Longest wall wait [s] for a cmd_vel in lockstep.', 0.01, 60.0),
         ),
         'cmd_vel_stamped': (False, _bool('Subscribe geometry_msgs/TwistStamped on cmd_vel.')),
+        'publish_tf': (
+            True,
+            _bool(
+                'Publish /tf (odom -> base_link with each odometry message) and /tf_static '
+                '(base_link -> camera_link -> the optical frames, the simulated mount).'
+            ),
+        ),
         'cmd_vel_timeout_s': (
             0.5,
             double_descriptor(

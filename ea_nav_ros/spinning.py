@@ -25,26 +25,49 @@ __all__ = [
 ]
 
 
-def shutdown_executor(executor, timeout_s: float = 2.0) -> None:
-    """Shut an executor down and wait for the callbacks it already dispatched.
+def shutdown_executor(executor, timeout_s: float = 2.0) -> bool:
+    """Shut an executor down and wait (bounded) for the callbacks it already dispatched.
 
     rclpy 7.1's ``Executor.shutdown`` returns without waiting for them, and a
     MultiThreadedExecutor's worker could then take from an entity that is being destroyed;
-    its private thread pool is joined here when it has one.
+    its private thread pool's workers are joined here, for at most ``timeout_s`` [s] in all, so
+    that a hung callback (a model that never returns) cannot hang the shutdown. Returns False
+    when a worker was still busy then.
     """
     executor.shutdown(timeout_sec=timeout_s)
     pool = getattr(executor, '_executor', None)
-    if pool is not None:
-        pool.shutdown(wait=True)
+    if pool is None:
+        return True
+    pool.shutdown(wait=False, cancel_futures=True)
+    deadline = time.monotonic() + timeout_s
+    for thread in list(getattr(pool, '_threads', ())):
+        thread.join(max(0.0, deadline - time.monotonic()))
+    return not any(t.is_alive() for t in getattr(pool, '_threads', ()))
 
 
-def spin(node, num_threads: int, before_shutdown: Callable[[], None] | None = None) -> int:
-    """Spin ``node`` on a MultiThreadedExecutor until Ctrl-C or an external shutdown; then
-    ``before_shutdown()`` (while the context is still up), shut down and destroy. Returns 0."""
+def spin(
+    node,
+    num_threads: int,
+    before_shutdown: Callable[[], None] | None = None,
+    stop: threading.Event | None = None,
+    poll_s: float = 0.05,
+) -> int:
+    """Spin ``node`` on a MultiThreadedExecutor until Ctrl-C, an external shutdown or, when
+    given, ``stop`` is set; then ``before_shutdown()`` (while the context is still up), shut
+    down and destroy. Returns 0.
+
+    With ``stop`` the executor waits at most ``poll_s`` [s] at a time, so the main thread (the
+    only one Python runs signal handlers on) gets back to Python at least that often, even when
+    no timer fires (``use_sim_time`` with no /clock): a signal is always seen within ``poll_s``.
+    """
     executor = MultiThreadedExecutor(num_threads=num_threads)
     executor.add_node(node)
     try:
-        executor.spin()
+        if stop is None:
+            executor.spin()
+        else:
+            while not stop.is_set() and executor.context.ok():
+                executor.spin_once(timeout_sec=poll_s)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

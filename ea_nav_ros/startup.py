@@ -27,6 +27,11 @@ def load_policy(settings):
     what is wrong and what to do.
     """
     path = Path(settings.checkpoint).expanduser()
+    if path.is_dir():
+        raise StartupError(
+            f'parameter checkpoint: {path} is a directory; pass the .safetensors file in it, '
+            '-p checkpoint:=<dir>/<file>.safetensors'
+        )
     if not path.is_file():
         raise StartupError(
             f'parameter checkpoint: {path} does not exist; pass -p checkpoint:=<file>.safetensors '

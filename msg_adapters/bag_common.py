@@ -12,6 +12,7 @@ __all__ = [
     'METADATA_PREFIX',
     'BagDamagedError',
     'BagError',
+    'TopicDict',
     'bag_metadata',
     'damage_error',
     'format_stamp',
@@ -50,6 +51,29 @@ class BagError(RuntimeError):
 
 class BagDamagedError(BagError):
     """The bag is truncated or corrupted; the messages before the damage were delivered."""
+
+
+class TopicDict(dict):
+    """{topic: value} whose lookups ignore a leading '/': ``d['odom']`` finds ``'/odom'`` and
+    the other way round, so code written for the relative names of older bags reads bags with
+    the absolute names rosbag2 (and this package, now) stores. Keys stay as stored."""
+
+    @staticmethod
+    def _other(key):
+        if not isinstance(key, str):
+            return key
+        return key[1:] if key.startswith('/') else f'/{key}'
+
+    def __getitem__(self, key):
+        if dict.__contains__(self, key) or not dict.__contains__(self, self._other(key)):
+            return dict.__getitem__(self, key)
+        return dict.__getitem__(self, self._other(key))
+
+    def __contains__(self, key) -> bool:
+        return dict.__contains__(self, key) or dict.__contains__(self, self._other(key))
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
 
 
 def jazzy_typestore() -> Typestore:

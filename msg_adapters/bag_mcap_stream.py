@@ -1,4 +1,4 @@
-"""Sequential MCAP access that needs no summary: salvage reading and chunk CRC stamping.
+"""Sequential MCAP access that needs no summary: salvage reading and finding a damaged chunk.
 
 An MCAP file cut short (a recorder killed mid-write, a copy that stopped) has no footer and no
 summary, so index-based readers refuse it. `scan_mcap` walks the records from the start with the
@@ -7,8 +7,8 @@ whose CRC checks out, then reports where and why it had to stop. The unit of sal
 (rosbags and rosbag2 write chunks of about 1 MiB): a chunk cut in half is lost whole, because its
 compressed body cannot be trusted past the cut.
 
-`stamp_chunk_crcs` fills in the per-chunk CRC32 that rosbags' MCAP writer leaves at 0 ("not
-computed"), so a flipped byte inside a chunk is caught by any reader instead of decoding silently.
+`find_damaged_chunk` names the first chunk, in file order, that fails its CRC or does not
+decompress (the writer, ``bags.BagWriter``, stores a CRC for every chunk).
 """
 
 from __future__ import annotations
@@ -134,37 +134,6 @@ def _emit(message: Message, state: ScanState) -> Iterator[StreamMessage]:
     yield StreamMessage(
         channel.topic, state.msgtype(message.channel_id), message.log_time, message.data
     )
-
-
-def stamp_chunk_crcs(path: Path) -> int:
-    """Write the CRC32 of each chunk's uncompressed records into an intact MCAP file, in place.
-
-    Returns the number of chunks stamped. Chunks that already carry a CRC are left alone.
-    """
-    with path.open('r+b') as bio:
-        summary = make_reader(bio).get_summary()
-        if summary is None:
-            return 0
-        stamped = 0
-        for index in summary.chunk_indexes:
-            bio.seek(index.chunk_start_offset + _CHUNK_CRC_OFFSET)
-            (old_crc,) = struct.unpack('<I', bio.read(4))
-            if old_crc:
-                continue
-            (name_len,) = struct.unpack('<I', bio.read(4))
-            compression = bio.read(name_len).decode()
-            (records_len,) = struct.unpack('<Q', bio.read(8))
-            body = bio.read(records_len)
-            if compression == 'zstd':
-                body = zstandard.ZstdDecompressor().decompress(
-                    body, max_output_size=index.uncompressed_size
-                )
-            elif compression != '':
-                continue  # lz4 chunks are not written by rosbags; leave them unstamped
-            bio.seek(index.chunk_start_offset + _CHUNK_CRC_OFFSET)
-            bio.write(struct.pack('<I', zlib.crc32(body)))
-            stamped += 1
-    return stamped
 
 
 def find_damaged_chunk(path: Path) -> tuple[int, int, str] | None:

@@ -40,6 +40,7 @@ from rosbags.typesys.store import Typestore
 from msg_adapters.bag_common import (
     BagDamagedError,
     BagError,
+    TopicDict,
     damage_error,
     format_stamp,
     jazzy_typestore,
@@ -129,7 +130,8 @@ class BagReader:
     Use as a context manager (or call `open()`/`close()`). `path` is a file, a directory or a
     list of ROS 1 ``.bag`` files (one split recording). `topics` restricts iteration to these
     topic names; a leading '/' is ignored when matching, so 'odom' matches '/odom'. Names absent
-    from the bag simply match nothing.
+    from the bag simply match nothing. `topics` and `message_counts` are `TopicDict`s: looking
+    a name up ignores a leading '/' the same way (keys are the bag's own names).
 
     After opening: `kind` ('ros1' or 'rosbag2'), `topics` {topic: msgtype}, `message_counts`
     {topic: count}, `start_ns` and `end_ns` (log times of the first and last message, None for
@@ -160,8 +162,8 @@ class BagReader:
         self.typestore = typestore if typestore is not None else jazzy_typestore()
         self._jazzy = self.typestore
         self.kind = ''
-        self.topics: dict[str, str] = {}
-        self.message_counts: dict[str, int] = {}
+        self.topics: dict[str, str] = TopicDict()
+        self.message_counts: dict[str, int] = TopicDict()
         self.start_ns: int | None = None
         self.end_ns: int | None = None
         self.files: list[Path] = []

@@ -5,22 +5,37 @@ split set), rosbag2 directories (MCAP or sqlite3, split or not), a directory of 
 without metadata.yaml, a bare `.mcap` and a bare `.db3`; only the topics asked for are typed
 and deserialised; damaged files are salvaged up to the damage. See that module.
 
-`BagWriter` writes a rosbag2 MCAP directory (or sqlite3 on request) via rosbags' Writer, with
-message definitions embedded, zstd chunk compression and chunk CRCs, into `OUT.partial/` first and
-renames it to OUT only on a clean close.
+`BagWriter` writes a rosbag2 directory the way rosbag2 Jazzy does where tools look
+(`msg_adapters.bag_jazzy`): absolute topic names, ``ros_distro: jazzy``, offered QoS profiles
+per topic, RIHS01 type hashes, full ``ros2msg`` definitions. MCAP (default) is written with the
+`mcap` library: profile ``ros2``, zstd chunks with CRCs, channel metadata
+``offered_qos_profiles`` + ``topic_type_hash``, the ``rosbag2`` metadata record; sqlite3 on
+request via rosbags' Writer. It writes into `OUT.partial/` first and renames it to OUT only on a
+clean close.
 """
 
 from __future__ import annotations
 
 import shutil
-from collections.abc import Mapping
+import sqlite3
+from collections.abc import Mapping, Sequence
+from importlib.metadata import version as package_version
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, BinaryIO
 
-from rosbags.interfaces import Connection
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Writer
-from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys.store import Typestore
 
 from msg_adapters.bag_common import (
@@ -28,10 +43,20 @@ from msg_adapters.bag_common import (
     METADATA_PREFIX,
     BagDamagedError,
     BagError,
+    TopicDict,
     bag_metadata,
     jazzy_typestore,
 )
-from msg_adapters.bag_mcap_stream import stamp_chunk_crcs
+from msg_adapters.bag_jazzy import (
+    QOS_DEFAULT,
+    absolute_topic,
+    bag_info,
+    dump_bag_info,
+    dump_qos_profiles,
+    message_definition,
+    qos_profile,
+    type_hash,
+)
 from msg_adapters.bag_reader import BagReader, open_bag
 
 __all__ = [
@@ -46,15 +71,63 @@ __all__ = [
     'open_bag',
 ]
 
+_CHUNK_BYTES = 1 << 20
+
+
+class _Topic:
+    """One registered topic: its type, QoS, hash, channel and what was written to it."""
+
+    def __init__(self, name: str, msgtype: str, qos: list[dict], rihs01: str) -> None:
+        self.name, self.msgtype, self.qos, self.rihs01 = name, msgtype, qos, rihs01
+        self.channel: Any = None  # MCAP channel id, or the rosbags Connection (sqlite3)
+        self.count = 0
+
+
+def _profiles(qos: Mapping | Sequence[Mapping] | None) -> list[dict]:
+    if qos is None:
+        return [dict(QOS_DEFAULT)]
+    items = [qos] if isinstance(qos, Mapping) else list(qos)
+    out = []
+    for item in items:
+        # rebuild through qos_profile so a malformed profile fails here, naming the field
+        out.append(
+            qos_profile(
+                str(item['reliability']),
+                str(item['durability']),
+                int(item['depth']),
+                str(item['history']),
+            )
+        )
+    return out
+
+
+def _rosbags_qos(profile: Mapping) -> Qos:
+    forever = QosTime(profile['deadline']['sec'], profile['deadline']['nsec'])
+    return Qos(
+        QosHistory[profile['history'].upper()],
+        profile['depth'],
+        QosReliability[profile['reliability'].upper()],
+        QosDurability[profile['durability'].upper()],
+        forever,
+        forever,
+        QosLiveliness[profile['liveliness'].upper()],
+        forever,
+        bool(profile['avoid_ros_namespace_conventions']),
+    )
+
 
 class BagWriter:
-    """Write a rosbag2 directory with rosbags' Writer; OUT appears only on a clean close.
+    """Write a rosbag2 directory as rosbag2 Jazzy does; OUT appears only on a clean close.
 
     The bag is built in `OUT.partial/<OUT name>/` and moved to OUT on `close()`; an exception
     inside the `with` block (or `abort()`) deletes `OUT.partial`. `storage` is 'mcap' (default;
-    zstd chunk compression unless `compression=None`, chunk CRCs stamped) or 'sqlite3'.
-    `custom_data` lands in metadata.yaml. Topics are registered on first use or with
-    `add_topic`; message definitions come from `typestore` (Jazzy unless given).
+    zstd chunks unless `compression=None`, chunk CRCs) or 'sqlite3'. `custom_data` lands in
+    metadata.yaml. Topics are registered on first use or with `add_topic`; names are stored
+    absolute ('odom' -> '/odom'; a private '~/' name is refused). `qos` gives the offered QoS
+    profiles per topic ({topic: profile or [profiles]}, see `msg_adapters.bag_jazzy`; default
+    `QOS_DEFAULT`). Definitions and hashes come from the installed interface packages, else
+    from `typestore` (Jazzy unless given), which also serialises rosbags messages.
+    `message_counts` is keyed by the stored (absolute) names; lookups ignore a leading '/'.
     """
 
     def __init__(
@@ -65,7 +138,7 @@ class BagWriter:
         storage: str = 'mcap',
         compression: str | None = 'zstd',
         custom_data: Mapping[str, str] | None = None,
-        version: int = 9,
+        qos: Mapping[str, Mapping | Sequence[Mapping]] | None = None,
     ) -> None:
         self.path = Path(path)
         self.typestore = typestore if typestore is not None else jazzy_typestore()
@@ -73,16 +146,20 @@ class BagWriter:
             raise BagError(f"BagWriter storage must be 'mcap' or 'sqlite3', got {storage!r}")
         if compression not in (None, 'zstd'):
             raise BagError(f"BagWriter compression must be 'zstd' or None, got {compression!r}")
-        if version not in (8, 9):
-            raise BagError(f'BagWriter version must be 8 or 9 (rosbag2 format), got {version!r}')
         self.storage = storage
         self.compression = compression
-        self.custom_data = dict(custom_data or {})
-        self.version = version
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self.qos = {absolute_topic(t): _profiles(q) for t, q in (qos or {}).items()}
         self.partial_path = self.path.with_name(self.path.name + '.partial')
-        self.message_counts: dict[str, int] = {}
-        self._writer: Writer | None = None
-        self._connections: dict[str, Connection] = {}
+        self.message_counts: dict[str, int] = TopicDict()
+        self._topics: dict[str, _Topic] = {}
+        self._schemas: dict[str, int] = {}
+        self._mcap: McapWriter | None = None
+        self._stream: BinaryIO | None = None
+        self._sqlite: Writer | None = None
+        self._is_open = False
+        self._first_ns: int | None = None
+        self._last_ns = 0
 
     def __enter__(self) -> BagWriter:
         self.open()
@@ -99,8 +176,16 @@ class BagWriter:
         else:
             self.abort()
 
+    @property
+    def _staged(self) -> Path:
+        return self.partial_path / self.path.name
+
+    @property
+    def _file_name(self) -> str:
+        return f'{self.path.name}.{"mcap" if self.storage == "mcap" else "db3"}'
+
     def open(self) -> None:
-        if self._writer is not None:
+        if self._is_open:
             raise BagError(f'bag writer for {self.path} is already open', path=self.path)
         if self.path.exists():
             raise BagError(
@@ -111,33 +196,51 @@ class BagWriter:
                 f'{self.partial_path} exists (left by an interrupted write?); remove it first',
                 path=self.partial_path,
             )
-        self.partial_path.mkdir(parents=True)
-        plugin = StoragePlugin.MCAP if self.storage == 'mcap' else StoragePlugin.SQLITE3
-        writer = Writer(
-            self.partial_path / self.path.name, version=self.version, storage_plugin=plugin
-        )
-        if self.compression == 'zstd' and self.storage == 'mcap':
-            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        for key, value in self.custom_data.items():
-            writer.set_custom_data(str(key), str(value))
         try:
-            writer.open()
+            self.partial_path.mkdir(parents=True)
+            if self.storage == 'mcap':
+                self._staged.mkdir()
+                self._stream = (self._staged / self._file_name).open('xb')
+                self._mcap = McapWriter(
+                    self._stream,
+                    chunk_size=_CHUNK_BYTES,
+                    compression=(
+                        CompressionType.ZSTD if self.compression else CompressionType.NONE
+                    ),
+                    enable_crcs=True,
+                )
+                self._mcap.start(
+                    profile='ros2',
+                    library=f'ea_nav msg_adapters.bags, mcap {package_version("mcap")}',
+                )
+            else:
+                writer = Writer(self._staged, version=9, storage_plugin=StoragePlugin.SQLITE3)
+                for key, value in self.custom_data.items():
+                    writer.set_custom_data(key, value)
+                writer.open()
+                self._sqlite = writer
         except Exception as err:
+            self._close_stream()
             shutil.rmtree(self.partial_path, ignore_errors=True)
             raise BagError(f'cannot create bag {self.path}: {err}', path=self.path) from err
-        self._writer = writer
+        self._is_open = True
 
-    def _require_open(self) -> Writer:
-        if self._writer is None:
+    def _require_open(self) -> None:
+        if not self._is_open:
             raise BagError(f'bag writer for {self.path} is not open: use `with BagWriter(...)`')
-        return self._writer
 
-    def add_topic(self, topic: str, msgtype: str) -> None:
-        """Register `topic` as `msgtype` ('pkg/msg/Name'); repeating it is a no-op."""
-        writer = self._require_open()
-        if not isinstance(topic, str) or not topic:
-            raise BagError(f'topic must be a non-empty string, got {topic!r}')
-        known = self._connections.get(topic)
+    def add_topic(
+        self, topic: str, msgtype: str, qos: Mapping | Sequence[Mapping] | None = None
+    ) -> None:
+        """Register `topic` as `msgtype` ('pkg/msg/Name') offered with `qos` (a profile or a
+        list; default: the writer's `qos` for the topic, else `QOS_DEFAULT`). Repeating it is
+        a no-op."""
+        self._require_open()
+        try:
+            name = absolute_topic(topic)
+        except ValueError as err:
+            raise BagError(str(err)) from None
+        known = self._topics.get(name)
         if known is not None:
             if known.msgtype != msgtype:
                 raise BagError(
@@ -149,8 +252,37 @@ class BagWriter:
                 f'msgtype {msgtype!r} for topic {topic!r} is not in the typestore; '
                 f'register it or pass a typestore that has it'
             )
-        self._connections[topic] = writer.add_connection(topic, msgtype, typestore=self.typestore)
-        self.message_counts[topic] = 0
+        try:
+            profiles = _profiles(qos) if qos is not None else self.qos.get(name) or _profiles(None)
+        except (KeyError, TypeError, ValueError) as err:
+            raise BagError(f'offered QoS for topic {topic!r} is malformed: {err}') from None
+        entry = _Topic(name, msgtype, profiles, type_hash(msgtype, self.typestore))
+        text, encoding = message_definition(msgtype, self.typestore)
+        if self._mcap is not None:
+            schema_id = self._schemas.get(msgtype)
+            if schema_id is None:
+                schema_id = self._mcap.register_schema(msgtype, encoding, text.encode())
+                self._schemas[msgtype] = schema_id
+            entry.channel = self._mcap.register_channel(
+                name,
+                'cdr',
+                schema_id,
+                {
+                    'offered_qos_profiles': dump_qos_profiles(profiles),
+                    'topic_type_hash': entry.rihs01,
+                },
+            )
+        else:
+            assert self._sqlite is not None
+            entry.channel = self._sqlite.add_connection(
+                name,
+                msgtype,
+                msgdef=text,
+                rihs01=entry.rihs01,
+                offered_qos_profiles=[_rosbags_qos(p) for p in profiles],
+            )
+        self._topics[name] = entry
+        self.message_counts[name] = 0
 
     def write(self, topic: str, stamp_ns: int, msg: Any) -> None:
         """Serialise rosbags message `msg` (its type gives the topic's msgtype) at `stamp_ns`."""
@@ -181,31 +313,79 @@ class BagWriter:
             raise BagError(
                 f'stamp_ns for topic {topic!r} must be a non-negative int (ns), got {stamp_ns!r}'
             )
-        writer = self._require_open()
-        writer.write(self._connections[topic], stamp_ns, data)
-        self.message_counts[topic] += 1
+        self._require_open()
+        entry = self._topics[absolute_topic(topic)]
+        if self._mcap is not None:
+            self._mcap.add_message(entry.channel, stamp_ns, data, stamp_ns)
+        else:
+            assert self._sqlite is not None
+            self._sqlite.write(entry.channel, stamp_ns, data)
+        entry.count += 1
+        self.message_counts[entry.name] = entry.count
+        self._first_ns = stamp_ns if self._first_ns is None else min(self._first_ns, stamp_ns)
+        self._last_ns = max(self._last_ns, stamp_ns)
+
+    def info(self) -> dict:
+        """The ``rosbag2_bagfile_information`` mapping of what has been written so far."""
+        count = sum(t.count for t in self._topics.values())
+        first = self._first_ns if self._first_ns is not None else 0
+        return bag_info(
+            storage=self.storage,
+            files=[(self._file_name, first, self._last_ns - first if count else 0, count)],
+            topics=[(t.name, t.msgtype, t.qos, t.rihs01, t.count) for t in self._topics.values()],
+            custom_data=self.custom_data,
+        )
 
     def close(self) -> None:
-        """Finish the bag and move it from OUT.partial to OUT."""
-        writer = self._require_open()
-        self._writer = None
-        staged = self.partial_path / self.path.name
+        """Finish the bag (Jazzy metadata in the storage file and metadata.yaml) and move it
+        from OUT.partial to OUT."""
+        self._require_open()
+        self._is_open = False
+        info = self.info()
         try:
-            writer.close()
-            if self.storage == 'mcap':
-                for file in staged.glob('*.mcap'):
-                    stamp_chunk_crcs(file)
-            staged.rename(self.path)
+            if self._mcap is not None:
+                self._mcap.add_metadata(
+                    'rosbag2', {'serialized_metadata': dump_bag_info(info, outer=False)}
+                )
+                self._mcap.finish()
+                self._close_stream()
+            else:
+                assert self._sqlite is not None
+                writer, self._sqlite = self._sqlite, None
+                writer.close()
+                _jazzy_sqlite_metadata(self._staged / self._file_name, info)
+            (self._staged / 'metadata.yaml').write_text(dump_bag_info(info, outer=True))
+            self._staged.rename(self.path)
         except Exception as err:
+            self._close_stream()
             shutil.rmtree(self.partial_path, ignore_errors=True)
             raise BagError(f'could not finish bag {self.path}: {err}', path=self.path) from err
         self.partial_path.rmdir()
 
+    def _close_stream(self) -> None:
+        stream, self._stream, self._mcap = self._stream, None, None
+        if stream is not None:
+            stream.close()
+
     def abort(self) -> None:
         """Drop everything written so far; OUT is not created."""
-        writer, self._writer = self._writer, None
-        if writer is not None:
-            try:
+        was_open, self._is_open = self._is_open, False
+        writer, self._sqlite = self._sqlite, None
+        try:
+            if writer is not None:
                 writer.abort()
-            finally:
+            self._close_stream()
+        finally:
+            if was_open:
                 shutil.rmtree(self.partial_path, ignore_errors=True)
+
+
+def _jazzy_sqlite_metadata(db3: Path, info: Mapping) -> None:
+    """rosbags stamps its sqlite3 file 'rosbags'; store the distro and metadata as Jazzy."""
+    con = sqlite3.connect(db3)
+    try:
+        con.execute('UPDATE schema SET ros_distro = ?', ('jazzy',))
+        con.execute('UPDATE metadata SET metadata = ?', (dump_bag_info(info, outer=False),))
+        con.commit()
+    finally:
+        con.close()

@@ -10,10 +10,17 @@ from msg_adapters.image_headers import read_size
 MAX_DECODED_PIXELS = 2**26  # 67 Mpx; an 8K frame is 33 Mpx
 
 
-def decode_guarded(data: np.ndarray, flags: int, label: str, codec: str | None = None):
+def decode_guarded(
+    data: np.ndarray,
+    flags: int,
+    label: str,
+    codec: str | None = None,
+    max_pixels: int = MAX_DECODED_PIXELS,
+):
     """Decode a PNG/JPEG stream whose header declares a sane size; returns (image, codec).
 
     `codec`, when given, is the codec the message's ``format`` declared; the stream must match.
+    ``max_pixels``: the most pixels the header may declare (checked before decoding).
     """
     found, width, height = read_size(data, label)
     if codec is not None and found != codec:
@@ -23,10 +30,10 @@ def decode_guarded(data: np.ndarray, flags: int, label: str, codec: str | None =
             raise AdapterError(
                 f'{label}: {found} header declares {name} {side} px (accepted: 1..{MAX_SIDE_PX})'
             )
-    if width * height > MAX_DECODED_PIXELS:
+    if width * height > min(max_pixels, MAX_DECODED_PIXELS):
         raise AdapterError(
             f'{label}: {found} header declares {width} x {height} px, more than the '
-            f'{MAX_DECODED_PIXELS} px accepted'
+            f'{min(max_pixels, MAX_DECODED_PIXELS)} px accepted'
         )
     try:
         image = cv2.imdecode(data, flags)

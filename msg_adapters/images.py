@@ -3,7 +3,13 @@
 A message with a ``format`` field is taken as a CompressedImage, one with ``encoding`` as an
 Image. Raw images are read as strided views of ``data`` (``step`` padding and ``is_bigendian``
 honoured) and copied once into the result; sizes are checked against ``len(data)`` before
-anything is allocated.
+anything is allocated: ``data`` must hold exactly ``height x step`` bytes (more is as
+malformed as fewer: the header and the buffer disagree about the image).
+
+``max_pixels`` bounds the work per message: an image whose header (raw fields, or the PNG IHDR /
+JPEG SOF of a compressed stream) declares more pixels is refused before anything is decoded, so
+a few kB of PNG cannot cost seconds of decoding. The default is the adapters' own sanity limit
+(``codec.MAX_DECODED_PIXELS``); the node passes a tighter one.
 """
 
 import numbers
@@ -12,7 +18,7 @@ import cv2
 import numpy as np
 
 from msg_adapters import compressed_depth
-from msg_adapters.codec import decode_guarded
+from msg_adapters.codec import MAX_DECODED_PIXELS, decode_guarded
 from msg_adapters.errors import AdapterError
 from msg_adapters.fields import (
     UINT32_MAX,
@@ -43,12 +49,13 @@ def is_compressed(msg) -> bool:
     return has_field(msg, 'format') and not has_field(msg, 'encoding')
 
 
-def image_to_rgb(msg) -> np.ndarray:
+def image_to_rgb(msg, max_pixels: int = MAX_DECODED_PIXELS) -> np.ndarray:
     """(H, W, 3) uint8 RGB from an Image (rgb8, bgr8, rgba8, bgra8, mono8) or a
-    CompressedImage (jpeg, png). Raises AdapterError naming the field on malformed input."""
+    CompressedImage (jpeg, png). Raises AdapterError naming the field on malformed input or
+    on more than ``max_pixels`` pixels."""
     if is_compressed(msg):
-        return _compressed_to_rgb(msg)
-    rows, height, width, key, _ = _raw_rows(msg, _RGB_ENCODINGS, 'image_to_depth')
+        return _compressed_to_rgb(msg, max_pixels)
+    rows, height, width, key, _ = _raw_rows(msg, _RGB_ENCODINGS, 'image_to_depth', max_pixels)
     channels, conversion = _RGB_ENCODINGS[key]
     pixels = rows.reshape(height, width, channels) if channels > 1 else rows
     if conversion is None:
@@ -56,15 +63,18 @@ def image_to_rgb(msg) -> np.ndarray:
     return cv2.cvtColor(pixels, conversion)
 
 
-def image_to_depth(msg) -> np.ndarray:
+def image_to_depth(msg, max_pixels: int = MAX_DECODED_PIXELS) -> np.ndarray:
     """(H, W) float32 depth in metres, NaN where invalid (0, NaN, inf, negative).
 
     Image: 16UC1 / mono16 in millimetres, 32FC1 in metres. CompressedImage: compressedDepth
     ('16UC1; compressedDepth png', '32FC1; compressedDepth') or a plain 16-bit PNG in mm.
+    More than ``max_pixels`` pixels: AdapterError, before decoding.
     """
     if is_compressed(msg):
-        return _compressed_to_depth(msg)
-    rows, height, width, key, big_endian = _raw_rows(msg, _DEPTH_ENCODINGS, 'image_to_rgb')
+        return _compressed_to_depth(msg, max_pixels)
+    rows, height, width, key, big_endian = _raw_rows(
+        msg, _DEPTH_ENCODINGS, 'image_to_rgb', max_pixels
+    )
     dtype = np.dtype(_DEPTH_ENCODINGS[key][1])
     if big_endian:
         dtype = dtype.newbyteorder('>')
@@ -83,7 +93,7 @@ def _mm_to_m(values_mm: np.ndarray) -> np.ndarray:
     return depth_m
 
 
-def _raw_rows(msg, encodings: dict, other_function: str):
+def _raw_rows(msg, encodings: dict, other_function: str, max_pixels: int):
     """((H, W * bpp) uint8 view of data, H, W, encoding key, big_endian) after every check."""
     encoding = as_str(get_field(msg, 'encoding', 'Image'), 'Image.encoding')
     key = encoding.strip().lower()
@@ -110,10 +120,16 @@ def _raw_rows(msg, encodings: dict, other_function: str):
         raise AdapterError(f'Image.is_bigendian: expected 0 or 1, found {big_endian!r}')
     data = as_bytes(get_field(msg, 'data', 'Image'), 'Image.data')
     needed = height * step
-    if len(data) < needed:
+    if len(data) != needed:
+        word = 'less' if len(data) < needed else 'more'
         raise AdapterError(
-            f'Image.data: {len(data)} bytes is less than height x step = {height} x {step} '
+            f'Image.data: {len(data)} bytes is {word} than height x step = {height} x {step} '
             f'= {needed}'
+        )
+    if height * width > max_pixels:
+        raise AdapterError(
+            f'Image.height x width: {width} x {height} = {width * height} px, more than the '
+            f'{max_pixels} px accepted'
         )
     rows = data[:needed].reshape(height, step)[:, :row_bytes]
     return rows, height, width, key, bool(big_endian)
@@ -124,7 +140,7 @@ def _format_tokens(msg) -> tuple[str, list[str]]:
     return fmt, fmt.replace(';', ' ').lower().split()
 
 
-def _compressed_to_rgb(msg) -> np.ndarray:
+def _compressed_to_rgb(msg, max_pixels: int) -> np.ndarray:
     fmt, tokens = _format_tokens(msg)
     if 'compresseddepth' in tokens:
         raise AdapterError(
@@ -134,7 +150,7 @@ def _compressed_to_rgb(msg) -> np.ndarray:
     if codec is None:
         raise AdapterError(f'CompressedImage.format: {fmt!r} names no supported codec (jpeg, png)')
     data = as_bytes(get_field(msg, 'data', 'CompressedImage'), 'CompressedImage.data')
-    image, _ = decode_guarded(data, cv2.IMREAD_COLOR, 'CompressedImage.data', codec)
+    image, _ = decode_guarded(data, cv2.IMREAD_COLOR, 'CompressedImage.data', codec, max_pixels)
     # image_transport writes '<orig>; jpeg compressed bgr8': the stream was encoded from BGR,
     # so OpenCV gives BGR back. A stream encoded from RGB ('... compressed rgb8') needs no swap.
     payload = tokens[tokens.index('compressed') + 1] if 'compressed' in tokens[:-1] else 'bgr8'
@@ -143,7 +159,7 @@ def _compressed_to_rgb(msg) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
-def _compressed_to_depth(msg) -> np.ndarray:
+def _compressed_to_depth(msg, max_pixels: int) -> np.ndarray:
     fmt, tokens = _format_tokens(msg)
     label = 'CompressedImage.data'
     encoding = tokens[0] if tokens else ''
@@ -163,7 +179,7 @@ def _compressed_to_depth(msg) -> np.ndarray:
         raise AdapterError(
             f'CompressedImage.format: {fmt!r} is neither compressedDepth nor a 16-bit png'
         )
-    values, _ = decode_guarded(data, cv2.IMREAD_UNCHANGED, label, 'png')
+    values, _ = decode_guarded(data, cv2.IMREAD_UNCHANGED, label, 'png', max_pixels)
     if values.dtype != np.uint16 or values.ndim != 2:
         raise AdapterError(
             f'{label}: depth PNG must be 16-bit single-channel, found {values.dtype} with '

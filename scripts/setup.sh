@@ -25,6 +25,18 @@ if [ ! -f "$pkg_stamp" ] || [ "$(cat "$pkg_stamp")" != "$want_pkg" ]; then
   fi
   echo "$want_pkg" > "$pkg_stamp"
 fi
+# The ROS interface packages PyPI lacks (tf2_msgs, nav2_msgs' NavigateToPose), generated and
+# compiled into .venv with the build-only wheels of requirements-build.txt (about 25 s once;
+# skipped while up to date, and where a ROS install on AMENT_PREFIX_PATH provides them).
+build_stamp=.venv/.ea_nav_build_requirements.sha256
+want_build=$(sha256sum requirements-build.txt | cut -d' ' -f1)
+if [ ! -f "$build_stamp" ] || [ "$(cat "$build_stamp")" != "$want_build" ]; then
+  echo "[setup] installing requirements-build.txt (interface build tools)"
+  .venv/bin/python -m pip install -q -r requirements-build.txt
+  echo "$want_build" > "$build_stamp"
+fi
+.venv/bin/python scripts/build_interfaces.py
+touch .venv/COLCON_IGNORE  # colcon builds of this checkout must not crawl the wheels' share/
 # Byte-compile the package once: the node tests start the node as a fresh process, and on a
 # fresh clone its first start otherwise compiles every module inside their liveness waits.
 .venv/bin/python -m compileall -q ea_nav_core ea_nav_ros msg_adapters >/dev/null

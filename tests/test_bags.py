@@ -18,8 +18,8 @@ from msg_adapters.bags import BagDamagedError, BagError, BagWriter, jazzy_typest
 
 ROOT = Path(__file__).resolve().parents[1]
 T0_NS = 1_700_000_000_000_000_000
-IMAGE_TOPIC = 'camera/color/image_raw'
-ODOM_TOPIC = 'odom'
+IMAGE_TOPIC = '/camera/color/image_raw'  # absolute, as rosbag2 (and BagWriter) store names
+ODOM_TOPIC = '/odom'
 N_IMAGES = 40  # 40 x 57.6 kB of noise: three rosbags chunks of about 1 MiB each
 N_ODOM = 80
 
@@ -76,7 +76,7 @@ def written_bag(tmp_path_factory):
     out = tmp_path_factory.mktemp('bags') / 'run1'
     with BagWriter(out, typestore=ts) as writer:
         writer.add_topic(IMAGE_TOPIC, 'sensor_msgs/msg/Image')
-        writer.add_topic(IMAGE_TOPIC, 'sensor_msgs/msg/Image')  # idempotent
+        writer.add_topic(IMAGE_TOPIC[1:], 'sensor_msgs/msg/Image')  # the same topic: no-op
         for topic, stamp, msg in items:
             writer.write(topic, stamp, msg)
     return out, items
@@ -115,7 +115,7 @@ def test_reader_round_trip_in_log_time_order(written_bag):
 
 def test_topic_filter_ignores_leading_slash_and_iter_raw_overrides(written_bag):
     out, items = written_bag
-    with open_bag(out, topics=['/odom']) as bag:
+    with open_bag(out, topics=['odom']) as bag:
         stamps = [s for _, s, _ in bag]
         raw = list(bag.iter_raw(topics=[IMAGE_TOPIC]))
     assert stamps == sorted(s for t, s, _ in items if t == ODOM_TOPIC)
@@ -277,7 +277,7 @@ def test_writer_rejects_bad_input(tmp_path):
     ts, items = _expected()
     out = tmp_path / 'w'
     with BagWriter(out, typestore=ts) as writer:
-        with pytest.raises(BagError, match="topic 'odom' is registered as nav_msgs/msg/Odometry"):
+        with pytest.raises(BagError, match="topic '/odom' is registered as nav_msgs/msg/Odometry"):
             writer.write(ODOM_TOPIC, T0_NS, items[1][2])
             writer.add_topic(ODOM_TOPIC, 'sensor_msgs/msg/Image')
         with pytest.raises(BagError, match='not a rosbags message'):

@@ -37,12 +37,13 @@ def test_cli_writes_a_short_bag(tmp_path, capsys):
     assert 'wrote' in capsys.readouterr().out
     with open_bag(out) as bag:
         assert bag.message_counts == {
-            'goal_pose': 1, 'odom': 12, 'camera/color/image_raw': 6,
-            'camera/depth/image_rect_raw': 6, 'camera/color/camera_info': 6,
+            '/goal_pose': 1, '/odom': 12, '/camera/color/image_raw': 6,
+            '/camera/depth/image_rect_raw': 6, '/camera/color/camera_info': 6,
         }  # fmt: skip
+        assert bag.ros_distro == 'jazzy'
         stamps = [s for _, s, _ in bag]
-        odom = [m for t, _, m in bag if t == 'odom']
-        info = next(m for t, _, m in bag if t == 'camera/color/camera_info')
+        odom = [m for t, _, m in bag if t == '/odom']
+        info = next(m for t, _, m in bag if t == '/camera/color/camera_info')
     assert stamps == sorted(stamps)
     assert odom[-1].pose.pose.position.x == pytest.approx(0.2 * 11 / 30)
     assert list(info.k) == [24.0, 0.0, 15.5, 0.0, 24.0, 11.5, 0.0, 0.0, 1.0]

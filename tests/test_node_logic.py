@@ -26,7 +26,7 @@ from ea_nav_ros.params import (
 from ea_nav_ros.spinning import TimerGate
 from ea_nav_ros.startup import checkpoint_is_untrained
 from ea_nav_ros.sync import Frame, RgbDepthPairer
-from ea_nav_ros.watchdog import TickWatchdog
+from ea_nav_ros.watchdog import ClockStall, TickWatchdog
 from msg_adapters import path_to_poses2d
 from msg_adapters.topics import NODE_NAME
 
@@ -98,34 +98,53 @@ def test_newest_arrival_is_the_later_of_the_two_frames():
 def test_watchdog_trips_once_on_a_long_tick_and_drops_its_command():
     dog = TickWatchdog(deadline_s=0.05)
     dog.tick_started(1_000 * MS)
-    assert dog.check(1_040 * MS) is None  # 40 ms in: within the deadline
+    assert dog.check(1_040 * MS) is None and not dog.lapsed  # 40 ms in: within the deadline
     reason = dog.check(1_070 * MS)
     assert reason == 'policy tick overran its deadline: running for 0.070 s > 0.050 s'
-    assert dog.check(1_080 * MS) is None  # reported once
+    assert dog.check(1_080 * MS) is None  # reported once ...
+    assert dog.lapsed and 'running for 0.080 s' in dog.reason  # ... but lapsed until it ends
     assert dog.tick_finished(1_090 * MS) is True  # its command must be dropped
+    assert not dog.lapsed
     dog.tick_started(1_100 * MS)
     assert dog.tick_finished(1_120 * MS) is False
     assert dog.trips == 1
 
 
-def test_watchdog_never_trips_while_the_clock_stands_still():
-    dog = TickWatchdog(deadline_s=0.05)  # a replay holds /clock during the tick
+def test_watchdog_never_trips_while_the_clock_passed_in_stands_still():
+    dog = TickWatchdog(deadline_s=0.05)  # watchdog_clock='node': a replay holds /clock
     dog.tick_started(5_000 * MS)
-    time.sleep(0.08)  # wall time passes, the node clock does not
+    time.sleep(0.08)  # wall time passes, the clock passed in does not
     assert dog.check(5_000 * MS) is None
     assert dog.tick_finished(5_000 * MS) is False
 
 
-def test_watchdog_gap_on_the_node_clock():
+def test_watchdog_gap_lapses_until_the_next_tick():
     dog = TickWatchdog(deadline_s=0.2)
-    assert dog.check(10**12) is None  # nothing ticked yet: nothing to hold
+    assert dog.check(10**12) is None  # no start time, nothing ticked yet: nothing to hold
     dog.tick_started(990 * MS)
     dog.tick_finished(1_000 * MS)
     assert dog.check(1_150 * MS) is None  # 0.15 s gap
     reason = dog.check(1_250 * MS)  # 0.25 s > 0.2 s
     assert reason is not None and 'no policy tick completed for 0.250 s' in reason
+    assert dog.check(1_350 * MS) is None and 'for 0.350 s' in dog.reason
+    dog.tick_started(1_360 * MS)
+    assert dog.tick_finished(1_370 * MS) is False and not dog.lapsed
     dog.reset()
     assert dog.check(5_000 * MS) is None
+
+
+def test_watchdog_with_a_start_time_lapses_when_no_tick_ever_comes():
+    dog = TickWatchdog(deadline_s=0.3, start_ns=0)  # the node's timer never fires (no /clock)
+    assert dog.check(200 * MS) is None
+    assert 'no policy tick completed for 0.400 s' in dog.check(400 * MS)
+    assert dog.trips == 1
+
+
+def test_clock_stall_counts_wall_time_since_the_node_clock_moved():
+    stall = ClockStall()
+    assert stall.note(5, 1_000 * MS) == 0.0
+    assert stall.note(5, 1_400 * MS) == pytest.approx(0.4)
+    assert stall.note(6, 1_500 * MS) == 0.0
 
 
 # ------------------------------------------------------------------ parameters

@@ -1,7 +1,9 @@
 """The ea_nav node as a separate process (the console script), as a robot would run it.
 
 Domain 42. The config YAMLs load through --ros-args --params-file and their values arrive;
-SIGINT publishes a final zero command and exits 0; a missing or incompatible checkpoint or an
+SIGINT publishes a final zero command within a second and exits 0, also when the node was
+started with SIGINT ignored (a background job of a non-interactive shell: the cause of the old
+"cold start" hang, see ea_nav_ros/shutdown.py); a missing or incompatible checkpoint or an
 invalid parameter fails at start with one line on stderr and exit code 1.
 """
 
@@ -48,18 +50,21 @@ def untrained(tmp_path_factory) -> str:
     return make_untrained_checkpoint(tmp_path_factory.mktemp('checkpoint'))
 
 
-# In a fresh clone's first full-suite run these node processes did not exit on SIGINT (2 of 2
-# runs on 2026-12-15; warm re-runs and the development tree pass). Not understood yet: kept
-# running and reported (non-strict xfail) instead of hiding them; see the closing note.
-COLD_START_HANG = pytest.mark.xfail(
-    strict=False, reason='node process may hang on SIGINT on a fresh clone (open)'
-)
+def _ignore_sigint() -> None:
+    """As a non-interactive shell starts a background job (``bash scripts/test.sh ... &``):
+    SIGINT ignored, inherited through exec. The cause of the old cold-start hang."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-@COLD_START_HANG
 def test_the_shipped_checkpoint_starts_and_ticks():
+    # started the way a background job of a non-interactive shell is: SIGINT ignored
     proc = subprocess.Popen(
-        _node_command(), env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        _node_command(),
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_ignore_sigint,
     )
     try:
         with ros_session(DOMAIN) as (context, executor, start):
@@ -71,16 +76,21 @@ def test_the_shipped_checkpoint_starts_and_ticks():
             driver.stream(1.2)
             assert len(driver.commands) >= 5
             assert all(abs(v) <= 0.22 + 1e-9 for _, v, _ in driver.commands)  # TurtleBot 3
+            t_sigint = time.monotonic()
             proc.send_signal(signal.SIGINT)
             _, err = proc.communicate(timeout=30.0)
             assert proc.returncode == 0, err[-2000:]
+            assert wait_for(lambda: driver.commands_since(t_sigint), 2.0), 'no final zero'
+            final = driver.commands[-1]  # nothing is published after the final zero
+            assert final[1:] == (0.0, 0.0)
+            assert final[0] - t_sigint < 1.0, f'final zero {final[0] - t_sigint:.3f} s after'
+
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
 
 
-@COLD_START_HANG
 @pytest.mark.parametrize('config', ['turtlebot3_burger', 'turtlebot4', 'go2'])
 def test_config_yaml_loads_drives_and_sigint_sends_a_final_zero(config, untrained):
     path = ROOT / 'config' / f'{config}.yaml'

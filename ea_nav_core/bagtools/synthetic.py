@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from msg_adapters import builders
+from msg_adapters.bag_jazzy import QOS_LATCHED, QOS_SENSOR_DATA
 from msg_adapters.bags import BAG_EPOCH_NS, BagWriter, bag_metadata, jazzy_typestore
 from msg_adapters.topics import (
     COLOR_FRAME,
@@ -184,7 +185,10 @@ def write_corridor_bag(
     custom = bag_metadata(
         'ea_nav_core.bagtools.synthetic', seconds=f'{seconds:g}', speed_mps=f'{speed_mps:g}'
     )
-    with BagWriter(out, typestore=typestore, custom_data=custom) as writer:
+    # offered QoS as a RealSense / base driver offers it (sensor data), a latched goal
+    qos = {t: QOS_SENSOR_DATA for t in (TOPIC_RGB, TOPIC_DEPTH, TOPIC_CAMERA_INFO, TOPIC_ODOM)}
+    qos[TOPIC_GOAL] = QOS_LATCHED
+    with BagWriter(out, typestore=typestore, custom_data=custom, qos=qos) as writer:
         for stamp_ns, _, kind in events:
             x_m = speed_mps * (stamp_ns - BAG_EPOCH_NS) * 1e-9
             for topic, msg in _messages(

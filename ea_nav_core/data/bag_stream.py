@@ -21,8 +21,14 @@ the record maps read-only (``np.load(mmap_mode='r')``). Memory bound, independen
 length: one decoded message at full resolution (plus the reader's current MCAP chunk, about
 1 MiB, or ROS 1 chunk), one resized frame, ``GATHER_CHUNK`` resized frames while gathering, and
 24 bytes per RGB, depth and odometry message for stamps and poses (a 1-hour bag at 30 fps:
-about 8 MB). Resampling onto the ``dt_s`` grid is as in ``bag_dataset`` (latest frame not newer
-than the grid time, odometry interpolated, a frame older than ``max_frame_age_s`` ends the span).
+about 8 MB).
+
+Resampling onto the ``dt_s`` grid (this is the one implementation; ``bag_dataset``'s in-memory
+loader calls it): from the first instant every stream has a message to the last odometry
+message, the latest RGB and depth frame not newer than each grid time (header stamps), the
+odometry pose interpolated linearly (yaw on the circle); a frame older than ``max_frame_age_s``
+ends the usable span, since a camera gap would teach stale input. Images are resized to
+``image_size`` (depth nearest-neighbour, so invalid pixels stay NaN) and K is scaled.
 """
 
 from __future__ import annotations
@@ -37,13 +43,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ea_nav_core.data.bag_dataset import parse_embodiment_spec
 from ea_nav_core.data.records import EpisodeRecord
+from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment
 
 __all__ = [
     'GATHER_CHUNK',
     'BagPlan',
     'BagSource',
+    'parse_embodiment_spec',
     'parse_mount',
     'plan_bag',
     'stream_bag_record',
@@ -51,6 +58,32 @@ __all__ = [
 
 GATHER_CHUNK = 256  # grid frames copied at a time from the source files to the record
 _ROLES_USED = ('rgb', 'rgb_compressed', 'depth', 'info', 'odom', 'tf_static')
+
+
+def parse_embodiment_spec(spec: str) -> tuple[Embodiment, float | None, float | None]:
+    """'go2' -> (body, camera height m, camera pitch rad); 'L,W,H,P' -> (body, None, None)."""
+    spec = spec.strip()
+    if spec in ROBOT_PROFILES:
+        prof = ROBOT_PROFILES[spec]
+        return prof.embodiment, prof.camera_height, float(np.deg2rad(prof.camera_pitch_deg))
+    try:
+        values = [float(v) for v in spec.split(',')]
+    except ValueError:
+        values = []
+    if len(values) != 4:
+        raise ValueError(
+            f'bag embodiment {spec!r} is neither a robot preset '
+            f'{sorted(ROBOT_PROFILES)} nor four numbers L,W,H,P_max in metres'
+        )
+    return Embodiment(*values), None, None
+
+
+def _interp_pose(times: np.ndarray, poses: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    x = np.interp(grid, times, poses[:, 0])
+    y = np.interp(grid, times, poses[:, 1])
+    yaw = np.interp(grid, times, np.unwrap(poses[:, 2]))
+    yaw = (yaw + np.pi) % (2 * np.pi) - np.pi
+    return np.stack([x, y, yaw], axis=1).astype(np.float32)
 
 
 def parse_mount(spec: str | None) -> tuple[float, float, float] | str | None:
@@ -316,7 +349,6 @@ def _stamp_ns(msg, fallback: int) -> int:
 
 
 def _resample(source, work, rgb_src, depth_src, series, camera, mount, dt_s, max_age_s):
-    from ea_nav_core.data.bag_dataset import _interp_pose
     from ea_nav_core.data.samples import poses_to_actions
 
     rgb_t, depth_t, odom_t, odom = series

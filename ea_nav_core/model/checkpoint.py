@@ -51,8 +51,16 @@ def read_metadata(path) -> dict[str, str]:
     from safetensors import safe_open
 
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise CheckpointError(f'checkpoint {path!r} is a directory, not a .safetensors file')
     if not os.path.isfile(path):
         raise CheckpointError(f'checkpoint {path!r} does not exist')
+    foreign = _foreign_format(path)
+    if foreign is not None:
+        raise CheckpointError(
+            f'checkpoint {path!r} is {foreign}, not a .safetensors file; ea_nav never loads '
+            'pickled weights: save the state dict with safetensors.torch.save_file'
+        )
     try:
         with safe_open(path, framework='pt') as f:
             return dict(f.metadata() or {})
@@ -60,6 +68,21 @@ def read_metadata(path) -> dict[str, str]:
         raise CheckpointError(
             f'checkpoint {path!r} is not a readable .safetensors file: {exc}'
         ) from None
+
+
+def _foreign_format(path: str) -> str | None:
+    """What a file that is certainly no safetensors file is, from its first bytes (a
+    safetensors file starts with an 8-byte little-endian header length, then '{')."""
+    try:
+        with open(path, 'rb') as f:
+            head = f.read(9)
+    except OSError:
+        return None
+    if head.startswith(b'PK\x03\x04'):
+        return 'a zip archive (a PyTorch torch.save .pt/.pth file)'
+    if head[:1] == b'\x80' and head[1:2] in (b'\x02', b'\x03', b'\x04', b'\x05'):
+        return 'a Python pickle (a legacy PyTorch .pt/.pth file)'
+    return None
 
 
 def load_checkpoint(path, device: str | torch.device = 'cpu') -> EANav:

@@ -1,0 +1,10 @@
+# Only what ea_nav needs of tf2_msgs (msg/TFMessage), built from the Jazzy definition by
+# scripts/build_interfaces.py where no ROS install provides tf2_msgs.
+cmake_minimum_required(VERSION 3.16)
+project(tf2_msgs)
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+rosidl_generate_interfaces(${PROJECT_NAME} "msg/TFMessage.msg" DEPENDENCIES geometry_msgs)
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
