@@ -53,7 +53,7 @@ from ea_nav_ros.tf import (
     TF_STATIC_QOS,
     TOPIC_TF,
     TOPIC_TF_STATIC,
-    camera_mount_transforms,
+    simulator_mount_transforms,
     transform_stamped,
 )
 from msg_adapters import builders
@@ -194,13 +194,8 @@ def _mount_message(rig: SimRig, stamp_ns: int):
 
     profile = rig.profile
     return TFMessage(
-        transforms=camera_mount_transforms(
-            BASE_FRAME,
-            (COLOR_FRAME, DEPTH_FRAME),
-            profile.embodiment.length / 2.0,
-            profile.camera_height,
-            profile.camera_pitch_deg,
-            stamp_ns,
+        transforms=simulator_mount_transforms(
+            profile, BASE_FRAME, (COLOR_FRAME, DEPTH_FRAME), stamp_ns
         )
     )
 

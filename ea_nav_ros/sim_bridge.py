@@ -63,7 +63,7 @@ from ea_nav_ros.sim_bridge_params import declare_bridge_parameters, rig_config
 from ea_nav_ros.sim_rig import SimRig, goal_message, sensor_messages
 from ea_nav_ros.sim_time import use_quiet_time_source
 from ea_nav_ros.spinning import spin, startup_failed
-from ea_nav_ros.tf import camera_mount_transforms, transform_stamped
+from ea_nav_ros.tf import simulator_mount_transforms, transform_stamped
 from msg_adapters import builders
 from msg_adapters.stamps import NS_PER_S, stamp_to_ns
 from msg_adapters.topics import (
@@ -193,13 +193,8 @@ class SimBridge(Node):
     def _mount_transforms(self) -> list:
         """base_link -> camera_link -> the optical frames: where the simulator's camera is."""
         profile = self.rig_config.profile()
-        return camera_mount_transforms(
-            BASE_FRAME,
-            (COLOR_FRAME, DEPTH_FRAME),
-            profile.embodiment.length / 2.0,  # the simulator's camera_forward_m default
-            profile.camera_height,
-            profile.camera_pitch_deg,
-            self._stamp_offset_ns,
+        return simulator_mount_transforms(
+            profile, BASE_FRAME, (COLOR_FRAME, DEPTH_FRAME), self._stamp_offset_ns
         )
 
     def _ready_line(self) -> str:

@@ -31,6 +31,7 @@ __all__ = [
     'MountCheck',
     'TfListener',
     'camera_mount_transforms',
+    'simulator_mount_transforms',
     'store_tf_message',
     'transform_stamped',
 ]
@@ -172,3 +173,18 @@ def camera_mount_transforms(
     for frame in optical_frames:
         out.append(transform_stamped(CAMERA_LINK, frame, stamp_ns, (0, 0, 0), OPTICAL_ROTATION))
     return out
+
+
+def simulator_mount_transforms(profile, base_frame: str, optical_frames, stamp_ns: int = 0):
+    """:func:`camera_mount_transforms` for where ea_nav_core's simulator puts the camera of
+    ``profile`` (an ``embodiment.RobotProfile``): half a body length ahead of the base (the
+    ``Simulator``'s ``camera_forward_m`` default), the profile's height and pitch. The sim bridge
+    publishes this and the recorder writes it, so both say the same."""
+    return camera_mount_transforms(
+        base_frame,
+        optical_frames,
+        profile.embodiment.length / 2.0,
+        profile.camera_height,
+        profile.camera_pitch_deg,
+        stamp_ns,
+    )

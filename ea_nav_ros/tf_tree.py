@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from msg_adapters.transforms import unit_quaternion_matrix
+
 __all__ = [
     'Edge',
     'Transform',
@@ -38,14 +40,7 @@ def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
     norm = float(np.linalg.norm(q))
     if not math.isfinite(norm) or norm < 1e-9:
         raise ValueError(f'rotation is not a quaternion: (x={x}, y={y}, z={z}, w={w})')
-    x, y, z, w = q / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return unit_quaternion_matrix(*(q / norm))
 
 
 @dataclass(frozen=True)

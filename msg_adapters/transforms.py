@@ -15,7 +15,13 @@ from msg_adapters.errors import AdapterError
 from msg_adapters.fields import as_finite_float, as_str, get_field
 from msg_adapters.stamps import stamp_to_ns
 
-__all__ = ['Transform', 'chain', 'quaternion_to_matrix', 'tf_message_transforms']
+__all__ = [
+    'Transform',
+    'chain',
+    'quaternion_to_matrix',
+    'tf_message_transforms',
+    'unit_quaternion_matrix',
+]
 
 
 @dataclass(frozen=True)
@@ -38,7 +44,11 @@ def quaternion_to_matrix(x: float, y: float, z: float, w: float, label: str) -> 
     norm = float(np.linalg.norm(q))
     if not abs(norm - 1.0) < 1e-3:
         raise AdapterError(f'{label}: quaternion {q.tolist()} is not of unit length ({norm:g})')
-    x, y, z, w = q / norm
+    return unit_quaternion_matrix(*(q / norm))
+
+
+def unit_quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
+    """(3, 3) rotation of a unit quaternion (the caller has checked and normalised it)."""
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
