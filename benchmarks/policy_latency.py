@@ -131,67 +131,8 @@ def main() -> None:
     y0 = yardstick_ms(device)
     print(f'yardstick DINOv3-S/16 fp32 forward @224: {y0:.1f} ms (before)')
     rows = []
-
-    def row(label, med, p90):
-        rows.append((label, med, p90))
-
     for preset, ticks in (('tiny', 100), ('paper', args.ticks)):
-        torch.manual_seed(0)
-        cfg = EANavConfig.preset(preset)
-        model = EANav(cfg).eval()
-        frames = inputs(cfg, ticks + 3)
-        if preset == 'paper':
-            enc = model.input_encoder
-            p_rgb, p_depth = params_m(enc.rgb_encoder), params_m(enc.depth_encoder)
-            print(
-                f'paper params: total {params_m(model):.2f} M, RGB encoder DINOv3-S '
-                f'{p_rgb:.2f} M (frozen), depth encoder ConvNeXt-T {p_depth:.2f} M, '
-                f'rest {params_m(model) - p_rgb - p_depth:.2f} M'
-            )
-            e = encoder_passes_ms(model.to(device), cfg, device, max(5, ticks // 3))
-            row('paper  RGB+depth encoder passes fp32', e, e)
-        else:
-            print(f'tiny params: total {params_m(model):.3f} M')
-        for cache in (True, False):
-            policy = Policy(model, device=device, cache_frames=cache)
-            for case, thr in (('safe', -1e9), ('gate', 1e9)):
-                if not cache and case == 'gate':
-                    continue
-                (med, p90), plans = run_ticks(policy, frames, thr)
-                row(f'{preset:6} fp32 {"cache" if cache else "no cache"} {case}', med, p90)
-                if preset == 'paper' and cache:
-                    row(f'{preset:6} fp32 {case} / encoder passes', med / e, p90 / e)
-                if preset == 'paper' and cache and case == 'gate':
-                    ref_plans = plans
-        if preset == 'paper':
-            fast = Policy(EANav(cfg).eval(), device=device, precision='bf16')
-            fast.model.load_state_dict(model.state_dict())  # same weights, cast on copy
-            for case, thr in (('safe', -1e9), ('gate', 1e9)):
-                (med, p90), plans = run_ticks(fast, frames, thr)
-                row(f'paper  bf16 cache {case}', med, p90)
-            wp = max(
-                np.abs(a.raw_waypoints - b.raw_waypoints).max()
-                for a, b in zip(ref_plans, plans, strict=True)
-            )
-            dist = max(
-                np.abs(a.raw_distances - b.raw_distances).max()
-                for a, b in zip(ref_plans, plans, strict=True)
-            )
-            same_bin = np.mean(
-                [
-                    a.correction_deg == b.correction_deg
-                    for a, b in zip(ref_plans, plans, strict=True)
-                ]
-            )
-            verdict = (
-                'within' if wp < BF16_WAYPOINT_TOL_M and dist < BF16_DISTANCE_TOL_M else 'OUTSIDE'
-            )
-            print(
-                f'bf16 vs fp32 plan: max waypoint diff {wp * 100:.2f} cm, max distance diff '
-                f'{dist * 100:.2f} cm, same correction bin {same_bin:.0%} of ticks -> '
-                f'{verdict} tolerance ({BF16_WAYPOINT_TOL_M * 100:.0f} cm / '
-                f'{BF16_DISTANCE_TOL_M * 100:.0f} cm)'
-            )
+        rows += preset_rows(preset, ticks, device)
     y1 = yardstick_ms(device)
     y = 0.5 * (y0 + y1)
     print(
@@ -208,6 +149,65 @@ def main() -> None:
         'targets: tiny < 10 ms; paper fp32 cache <= 1.3x its encoder passes; paper fast path '
         '< 0.8x yardstick'
     )
+
+
+def preset_rows(preset: str, ticks: int, device) -> list[tuple[str, float, float]]:
+    """(label, median ms, p90 ms) of one preset's cases; the paper preset adds its encoder
+    passes, the ratios to them and the bf16 fast path (printing its plan deviation)."""
+    rows = []
+    torch.manual_seed(0)
+    cfg = EANavConfig.preset(preset)
+    model = EANav(cfg).eval()
+    frames = inputs(cfg, ticks + 3)
+    if preset == 'paper':
+        enc = model.input_encoder
+        p_rgb, p_depth = params_m(enc.rgb_encoder), params_m(enc.depth_encoder)
+        print(
+            f'paper params: total {params_m(model):.2f} M, RGB encoder DINOv3-S '
+            f'{p_rgb:.2f} M (frozen), depth encoder ConvNeXt-T {p_depth:.2f} M, '
+            f'rest {params_m(model) - p_rgb - p_depth:.2f} M'
+        )
+        e = encoder_passes_ms(model.to(device), cfg, device, max(5, ticks // 3))
+        rows.append(('paper  RGB+depth encoder passes fp32', e, e))
+    else:
+        print(f'tiny params: total {params_m(model):.3f} M')
+    for cache in (True, False):
+        policy = Policy(model, device=device, cache_frames=cache)
+        for case, thr in (('safe', -1e9), ('gate', 1e9)):
+            if not cache and case == 'gate':
+                continue
+            (med, p90), plans = run_ticks(policy, frames, thr)
+            rows.append((f'{preset:6} fp32 {"cache" if cache else "no cache"} {case}', med, p90))
+            if preset == 'paper' and cache:
+                rows.append((f'{preset:6} fp32 {case} / encoder passes', med / e, p90 / e))
+            if preset == 'paper' and cache and case == 'gate':
+                ref_plans = plans
+    if preset == 'paper':
+        rows += bf16_rows(model, cfg, frames, ref_plans, device)
+    return rows
+
+
+def bf16_rows(model, cfg, frames, ref_plans, device) -> list[tuple[str, float, float]]:
+    """The bf16 fast path's latency rows; prints its plan deviation from the fp32 ``ref_plans``
+    (the 'gate' case) against the documented tolerance."""
+    rows = []
+    fast = Policy(EANav(cfg).eval(), device=device, precision='bf16')
+    fast.model.load_state_dict(model.state_dict())  # same weights, cast on copy
+    for case, thr in (('safe', -1e9), ('gate', 1e9)):
+        (med, p90), plans = run_ticks(fast, frames, thr)
+        rows.append((f'paper  bf16 cache {case}', med, p90))
+    pairs = list(zip(ref_plans, plans, strict=True))
+    wp = max(np.abs(a.raw_waypoints - b.raw_waypoints).max() for a, b in pairs)
+    dist = max(np.abs(a.raw_distances - b.raw_distances).max() for a, b in pairs)
+    same_bin = np.mean([a.correction_deg == b.correction_deg for a, b in pairs])
+    verdict = 'within' if wp < BF16_WAYPOINT_TOL_M and dist < BF16_DISTANCE_TOL_M else 'OUTSIDE'
+    print(
+        f'bf16 vs fp32 plan: max waypoint diff {wp * 100:.2f} cm, max distance diff '
+        f'{dist * 100:.2f} cm, same correction bin {same_bin:.0%} of ticks -> '
+        f'{verdict} tolerance ({BF16_WAYPOINT_TOL_M * 100:.0f} cm / '
+        f'{BF16_DISTANCE_TOL_M * 100:.0f} cm)'
+    )
+    return rows
 
 
 if __name__ == '__main__':

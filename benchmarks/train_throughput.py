@@ -57,27 +57,54 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
 
-    from ea_nav_core.data.samples import model_timing
-    from ea_nav_core.data.sim_dataset import load_sim_episodes
-    from ea_nav_core.data.training_set import TrainingSet
-    from ea_nav_core.embodiment import robot_profile
-    from ea_nav_core.model import EANav, EANavConfig
-    from ea_nav_core.policy import Policy
-    from ea_nav_core.sim.episodes import generate_episodes
-    from ea_nav_core.sim.expert import PathPlanner, expert_plan
-    from ea_nav_core.sim.worlds import make_world
+    from ea_nav_core.model import EANavConfig
 
     print(f'machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, '
           f'{args.threads} thread(s), batch {args.batch}')  # fmt: skip
     cfg = EANavConfig.preset('tiny', depth_grid=8, action_dim_weights=(1.0, 1.0, 12.0))
+    b, n = args.batch, args.steps
+    stages = _stage_rates(cfg, _training_set(cfg), b, n)
+    label_rate, policy_rate, render_rate = _dagger_rates(cfg, n)
+    dagger_tick = 1.0 / (1.0 / label_rate + 1.0 / policy_rate + 1.0 / render_rate)
+
+    rows = [
+        ('stage 1 step, batch built from episodes', stages['s1_data'] * b, 'samples/s'),
+        ('stage 1 step, prebuilt batch (model alone)', stages['s1_model'] * b, 'samples/s'),
+        ('batch building alone', stages['build'] * b, 'samples/s'),
+        ('stage 2 step, encoders frozen, prebuilt batch', stages['s2_model'] * b, 'samples/s'),
+        ('stage 2 transformer + heads on cached features', stages['s2_cached'] * b, 'samples/s'),
+        ('DAgger expert label (plan + 16-step rollout)', label_rate, 'states/s'),
+        ('render 64 x 64 RGB-D', render_rate, 'frames/s'),
+        ('Policy.step batch 1 (forward, cached frames)', policy_rate, 'ticks/s'),
+        ('DAgger tick (render + policy + label)', dagger_tick, 'states/s'),
+    ]
+    for name, value, unit in rows:
+        print(f'{name:<50s} {value:10.1f} {unit}')
+    print(
+        f'ratios: stage 2 cached / uncached {stages["s2_cached"] / stages["s2_model"]:.2f}x; '
+        f'stage 1 with batch building / model alone {stages["s1_data"] / stages["s1_model"]:.2f}x'
+    )
+    return 0
+
+
+def _training_set(cfg):
+    """A ``TrainingSet`` over 4 short expert episodes generated into a temporary folder."""
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
+    from ea_nav_core.data.training_set import TrainingSet
+    from ea_nav_core.sim.episodes import generate_episodes
+
     with tempfile.TemporaryDirectory() as tmp:
         generate_episodes(tmp, 4, kinds=('hard',), categories=('turtlebot4',), progress=False)
         records, _ = load_sim_episodes([tmp])
-    data = TrainingSet(records, model_timing(cfg, records[0].dt_s), hindsight_prob=0.3)
-    b = args.batch
-    fixed = data.batch(0, b, seed=0)
-    n = args.steps
+    return TrainingSet(records, model_timing(cfg, records[0].dt_s), hindsight_prob=0.3)
 
+
+def _stage_rates(cfg, data, b: int, n: int) -> dict[str, float]:
+    """Optimiser steps per second of both stages (and of batch building alone)."""
+    from ea_nav_core.model import EANav
+
+    fixed = data.batch(0, b, seed=0)
     model = EANav(cfg)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], 1e-4)
     counter = iter(range(10**9))
@@ -108,6 +135,24 @@ def main() -> int:
         opt2.step()
 
     s2_cached = _rate(cached_step, n)
+    return {
+        's1_data': s1_data,
+        's1_model': s1_model,
+        'build': build,
+        's2_model': s2_model,
+        's2_cached': s2_cached,
+    }
+
+
+def _dagger_rates(cfg, n: int) -> tuple[float, float, float]:
+    """(expert labels, ``Policy.step`` ticks, 64 x 64 renders) per second."""
+    from ea_nav_core.embodiment import robot_profile
+    from ea_nav_core.model import EANav
+    from ea_nav_core.policy import Policy
+    from ea_nav_core.sim.camera import CameraConfig
+    from ea_nav_core.sim.expert import PathPlanner, expert_plan
+    from ea_nav_core.sim.simulator import Simulator
+    from ea_nav_core.sim.worlds import make_world
 
     prof = robot_profile('turtlebot4')
     world = make_world('hard', 11)
@@ -128,31 +173,9 @@ def main() -> int:
     policy_rate = _rate(
         lambda: policy.step(rgb, depth, (3.0, 0.0), prof.embodiment, 0.1 * next(tick)), 3 * n
     )
-    from ea_nav_core.sim.camera import CameraConfig
-    from ea_nav_core.sim.simulator import Simulator
-
     sim = Simulator(world, prof, CameraConfig(64, 64))
     render_rate = _rate(sim.render, 3 * n)
-    dagger_tick = 1.0 / (1.0 / label_rate + 1.0 / policy_rate + 1.0 / render_rate)
-
-    rows = [
-        ('stage 1 step, batch built from episodes', s1_data * b, 'samples/s'),
-        ('stage 1 step, prebuilt batch (model alone)', s1_model * b, 'samples/s'),
-        ('batch building alone', build * b, 'samples/s'),
-        ('stage 2 step, encoders frozen, prebuilt batch', s2_model * b, 'samples/s'),
-        ('stage 2 transformer + heads on cached features', s2_cached * b, 'samples/s'),
-        ('DAgger expert label (plan + 16-step rollout)', label_rate, 'states/s'),
-        ('render 64 x 64 RGB-D', render_rate, 'frames/s'),
-        ('Policy.step batch 1 (forward, cached frames)', policy_rate, 'ticks/s'),
-        ('DAgger tick (render + policy + label)', dagger_tick, 'states/s'),
-    ]
-    for name, value, unit in rows:
-        print(f'{name:<50s} {value:10.1f} {unit}')
-    print(
-        f'ratios: stage 2 cached / uncached {s2_cached / s2_model:.2f}x; '
-        f'stage 1 with batch building / model alone {s1_data / s1_model:.2f}x'
-    )
-    return 0
+    return label_rate, policy_rate, render_rate
 
 
 if __name__ == '__main__':

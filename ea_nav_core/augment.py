@@ -319,69 +319,30 @@ def _run(obstacles_xy, waypoints, embodiment, rng, cfg, view, timings):
     w = _check_waypoints(waypoints)
     H = len(w)
     smoothed = smooth_trajectory(w, cfg.spline_smoothing_m)
-    # d_min against the map: the footprint at w0 (the origin, heading +x).
     kept = dedupe_points(obstacles_xy, cfg.obstacle_resolution_m)
-    d_min = float(
-        pose_clearance(kept, np.zeros((1, 3)), embodiment.length / 2, embodiment.width / 2)[0]
-    )
-    s_d = d_min / max(float(np.hypot(*w[-1])), cfg.eps_m)
+    d_min, s_d = _safety_coefficient(kept, w, embodiment, cfg)
     alphas = _alphas(s_d, rng, cfg)
-    # The clearance field covers every waypoint any candidate or rotation can reach.
-    reach = np.concatenate(
-        [
-            _rotations(
-                alphas[:, None, None] * smoothed[None], np.arange(-90.0, 91.0, 5.0)
-            ).reshape(-1, 2),
-            _rotations(w[None], BINS_DEG.tolist()).reshape(-1, 2),
-            np.zeros((1, 2)),
-        ]
-    )
-    bounds = (reach[:, 0].min(), reach[:, 0].max(), reach[:, 1].min(), reach[:, 1].max())
-    lab = _Labeller(kept, embodiment, bounds, cfg)
+    lab = _Labeller(kept, embodiment, _reach_bounds(smoothed, w, alphas), cfg)
     t1 = time.perf_counter()
     # Pool: alphas x 19 bins, and the original's own 19 rotations, in one batch.
     bins = BINS_DEG.tolist()
     scaled = alphas[:, None, None] * smoothed[None]  # (S, H, 2) about w0 = origin
     pool = _rotations(scaled, bins)  # (S, 19, H, 2)
     original_rot = _rotations(w[None], bins)[0]  # (19, H, 2)
-    everything = np.concatenate([pool.reshape(-1, H, 2), original_rot])
-    if view is None:
-        values = lab.screen(everything)
-    else:  # out of view: neither a risk sample nor a feasible bin, so not screened (NaN)
-        values = np.full(len(everything), np.nan)
-        seen = view.contains(everything)
-        if seen.any():
-            values[seen] = lab.screen(everything[seen])
+    values = _screen_in_view(lab, np.concatenate([pool.reshape(-1, H, 2), original_rot]), view)
     pool_value = values[: pool.shape[0] * len(bins)].reshape(pool.shape[:2])
     original_value = values[pool.shape[0] * len(bins) :]
+    pool_in_view = view.contains(pool) if view is not None else True
     colliding = lab.collides(pool_value)
-    eligible = colliding & (view.contains(pool) if view is not None else True)
-    flat = np.flatnonzero(eligible)
+    flat = np.flatnonzero(colliding & pool_in_view)
     chosen = rng.permutation(flat)[: cfg.max_risk_samples] if len(flat) else flat
     chosen = np.sort(chosen)
     t2 = time.perf_counter()
-    # Feasible bins of each chosen risk trajectory: it rotated by every bin, i.e. the scaled
-    # plan at rotation theta + b (theta + b in -90..90; -45..45 already screened).
     s_idx, r_idx = np.divmod(chosen, len(bins))
-    extra = sorted({round(bins[r] + b) for r in r_idx for b in bins} - set(map(round, bins)))
-    need_scales = sorted(set(s_idx.tolist()))
     table = {}  # (scale index, rotation in degrees) -> feasible
     if len(chosen):
-        pool_ok = lab.feasible(pool_value) & (view.contains(pool) if view is not None else True)
-        for s in need_scales:
-            for k, a in enumerate(bins):
-                table[(s, round(a))] = bool(pool_ok[s, k])
-        if extra:
-            extra_paths = _rotations(scaled[need_scales], extra)  # (S', E, H, 2)
-            # Out of view is infeasible whatever the map says: screen only the rest.
-            extra_ok = view.contains(extra_paths) if view is not None else None
-            if extra_ok is None:
-                extra_ok = lab.feasible(lab.screen(extra_paths))
-            elif extra_ok.any():
-                extra_ok[extra_ok] = lab.feasible(lab.screen(extra_paths[extra_ok]))
-            for j, s in enumerate(need_scales):
-                for k, a in enumerate(extra):
-                    table[(s, a)] = bool(extra_ok[j, k])
+        pool_ok = lab.feasible(pool_value) & pool_in_view
+        table = _feasible_rotations(lab, view, scaled, pool_ok, s_idx, r_idx, bins)
     labelled = np.concatenate([w[None], pool[s_idx, r_idx]]) if len(chosen) else w[None]
     dist = lab.distances(labelled)
     t3 = time.perf_counter()
@@ -389,20 +350,7 @@ def _run(obstacles_xy, waypoints, embodiment, rng, cfg, view, timings):
     if view is not None:
         original_ok &= view.contains(original_rot)
     original = TrajectoryLabels(w.copy(), dist[0], original_ok, bool(dist[0].min() <= 0.0))
-    risks = []
-    for n, (s, r) in enumerate(zip(s_idx.tolist(), r_idx.tolist(), strict=True)):
-        theta = round(bins[r])
-        ok = np.array([table[(s, theta + round(b))] for b in bins])
-        risks.append(
-            RiskSample(
-                pool[s, r].copy(),
-                dist[n + 1],
-                ok,
-                True,
-                alpha=float(alphas[s]),
-                rotation_deg=float(theta),
-            )
-        )
+    risks = _risk_samples(pool, dist[1:], table, s_idx, r_idx, alphas, bins)
     if timings is not None:
         for name, dt in (
             ('candidates', t1 - t0),
@@ -421,6 +369,99 @@ def _run(obstacles_xy, waypoints, embodiment, rng, cfg, view, timings):
     return original, risks, info
 
 
+def _safety_coefficient(kept, w, embodiment, cfg) -> tuple[float, float]:
+    """``(d_min, s_d)``: the footprint clearance at w0 (the origin, heading +x) against the
+    map, and ``s_d = d_min / max(||w_H - w_0||, eps)``."""
+    d_min = float(
+        pose_clearance(kept, np.zeros((1, 3)), embodiment.length / 2, embodiment.width / 2)[0]
+    )
+    return d_min, d_min / max(float(np.hypot(*w[-1])), cfg.eps_m)
+
+
+def _reach_bounds(smoothed, w, alphas):
+    """Bounds of every waypoint any candidate or rotation can reach (the clearance field's)."""
+    reach = np.concatenate(
+        [
+            _rotations(
+                alphas[:, None, None] * smoothed[None], np.arange(-90.0, 91.0, 5.0)
+            ).reshape(-1, 2),
+            _rotations(w[None], BINS_DEG.tolist()).reshape(-1, 2),
+            np.zeros((1, 2)),
+        ]
+    )
+    return (reach[:, 0].min(), reach[:, 0].max(), reach[:, 1].min(), reach[:, 1].max())
+
+
+def _screen_in_view(lab, paths, view) -> np.ndarray:
+    """Capped clearance of each path; out of view: neither a risk sample nor a feasible bin,
+    so not screened (NaN)."""
+    if view is None:
+        return lab.screen(paths)
+    values = np.full(len(paths), np.nan)
+    seen = view.contains(paths)
+    if seen.any():
+        values[seen] = lab.screen(paths[seen])
+    return values
+
+
+def _feasible_rotations(lab, view, scaled, pool_ok, s_idx, r_idx, bins) -> dict:
+    """Feasible bins of each chosen risk trajectory: ``{(scale index, degrees): feasible}``.
+
+    A risk trajectory rotated by every bin is the scaled plan at rotation theta + b (theta + b
+    in -90..90; -45..45 already screened in the pool, ``pool_ok``).
+    """
+    extra = sorted({round(bins[r] + b) for r in r_idx for b in bins} - set(map(round, bins)))
+    need_scales = sorted(set(s_idx.tolist()))
+    table = {}
+    for s in need_scales:
+        for k, a in enumerate(bins):
+            table[(s, round(a))] = bool(pool_ok[s, k])
+    if extra:
+        extra_paths = _rotations(scaled[need_scales], extra)  # (S', E, H, 2)
+        # Out of view is infeasible whatever the map says: screen only the rest.
+        extra_ok = view.contains(extra_paths) if view is not None else None
+        if extra_ok is None:
+            extra_ok = lab.feasible(lab.screen(extra_paths))
+        elif extra_ok.any():
+            extra_ok[extra_ok] = lab.feasible(lab.screen(extra_paths[extra_ok]))
+        for j, s in enumerate(need_scales):
+            for k, a in enumerate(extra):
+                table[(s, a)] = bool(extra_ok[j, k])
+    return table
+
+
+def _risk_samples(pool, dist, table, s_idx, r_idx, alphas, bins) -> list[RiskSample]:
+    """The chosen pool entries as :class:`RiskSample` with their distance and bin labels."""
+    risks = []
+    for n, (s, r) in enumerate(zip(s_idx.tolist(), r_idx.tolist(), strict=True)):
+        theta = round(bins[r])
+        ok = np.array([table[(s, theta + round(b))] for b in bins])
+        risks.append(
+            RiskSample(
+                pool[s, r].copy(),
+                dist[n],
+                ok,
+                True,
+                alpha=float(alphas[s]),
+                rotation_deg=float(theta),
+            )
+        )
+    return risks
+
+
+def _fit_ground(points, rng, cfg: RiskAugmentConfig):
+    """The RANSAC ground plane of ``points`` with the limits of ``cfg`` (``fit_ground_ransac``)."""
+    return fit_ground_ransac(
+        points,
+        rng,
+        n_iterations=cfg.ransac_iterations,
+        threshold_m=cfg.ransac_threshold_m,
+        max_tilt_rad=math.radians(cfg.ransac_max_tilt_deg),
+        max_offset_m=cfg.ransac_max_offset_m,
+        max_points=cfg.ransac_max_points,
+    )
+
+
 def _obstacles_from(cloud_or_xy, embodiment, rng, cfg):
     """(M, 2) obstacles and the plane from (M, 2) obstacles or an (N, 3) base-frame cloud."""
     a = np.asarray(cloud_or_xy, dtype=np.float64)
@@ -429,15 +470,7 @@ def _obstacles_from(cloud_or_xy, embodiment, rng, cfg):
     if a.ndim == 2 and a.shape[1] == 2:
         return a, None
     if a.ndim == 2 and a.shape[1] == 3:
-        plane = fit_ground_ransac(
-            a,
-            rng,
-            n_iterations=cfg.ransac_iterations,
-            threshold_m=cfg.ransac_threshold_m,
-            max_tilt_rad=math.radians(cfg.ransac_max_tilt_deg),
-            max_offset_m=cfg.ransac_max_offset_m,
-            max_points=cfg.ransac_max_points,
-        )
+        plane = _fit_ground(a, rng, cfg)
         return obstacle_points(a, embodiment, plane), plane
     raise ValueError(
         f'augment_sample takes (M, 2) obstacle xy or an (N, 3) base-frame cloud, got {a.shape}'
@@ -525,15 +558,7 @@ def build_local_map(
     plane = None
     if len(fit_pts) >= 3:
         try:
-            plane = fit_ground_ransac(
-                fit_pts,
-                gen,
-                n_iterations=cfg.ransac_iterations,
-                threshold_m=cfg.ransac_threshold_m,
-                max_tilt_rad=math.radians(cfg.ransac_max_tilt_deg),
-                max_offset_m=cfg.ransac_max_offset_m,
-                max_points=cfg.ransac_max_points,
-            )
+            plane = _fit_ground(fit_pts, gen, cfg)
         except ValueError:
             plane = None
     obstacles = obstacle_points(cloud, embodiment, plane)

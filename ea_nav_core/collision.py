@@ -24,8 +24,8 @@ from scipy.spatial import cKDTree
 
 from ea_nav_core.embodiment import Embodiment
 from ea_nav_core.frames import points_in_poses
-from ea_nav_core.geometry import _obstacles, footprint_sdf
-from ea_nav_core.occupancy import OccupancyGrid, clearance_field
+from ea_nav_core.geometry import footprint_sdf
+from ea_nav_core.occupancy import OccupancyGrid, as_obstacles_xy, clearance_field
 
 __all__ = ['FootprintChecker']
 
@@ -50,7 +50,7 @@ class FootprintChecker:
         resolution_m: float = 0.05,
         cap_m: float = 0.05,
     ) -> None:
-        self.obstacles = _obstacles(obstacles_xy)
+        self.obstacles = as_obstacles_xy(obstacles_xy)
         self.embodiment = embodiment
         self.half_length_m = embodiment.length / 2.0
         self.half_width_m = embodiment.width / 2.0

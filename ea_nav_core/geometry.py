@@ -18,7 +18,12 @@ import numpy as np
 from ea_nav_core.embodiment import Embodiment
 from ea_nav_core.frames import points_in_poses, wrap_angle
 from ea_nav_core.ground import fit_ground_ransac, ground_height, height_above_ground
-from ea_nav_core.occupancy import OccupancyGrid, clearance_field, dedupe_points
+from ea_nav_core.occupancy import (
+    OccupancyGrid,
+    as_obstacles_xy,
+    clearance_field,
+    dedupe_points,
+)
 from ea_nav_core.pointcloud import (
     CameraMount,
     camera_to_base,
@@ -94,17 +99,6 @@ def _poses(poses, name: str = 'poses') -> np.ndarray:
     return p
 
 
-def _obstacles(obstacles_xy) -> np.ndarray:
-    o = np.asarray(obstacles_xy, dtype=np.float64)
-    if o.size == 0:
-        return np.zeros((0, 2))
-    if o.ndim != 2 or o.shape[1] != 2:
-        raise ValueError(f'obstacles_xy must be (M, 2) metres, got {o.shape}')
-    if not np.all(np.isfinite(o)):
-        raise ValueError('obstacles_xy holds non-finite coordinates')
-    return o
-
-
 def pose_clearance(
     obstacles: np.ndarray, poses: np.ndarray, half_length_m: float, half_width_m: float
 ) -> np.ndarray:
@@ -128,7 +122,10 @@ def trajectory_clearance(obstacles_xy, poses, embodiment: Embodiment) -> np.ndar
     footprint (minus its depth to the nearest edge), 0 on the outline, +inf with no obstacles.
     """
     return pose_clearance(
-        _obstacles(obstacles_xy), _poses(poses), embodiment.length / 2.0, embodiment.width / 2.0
+        as_obstacles_xy(obstacles_xy),
+        _poses(poses),
+        embodiment.length / 2.0,
+        embodiment.width / 2.0,
     )
 
 

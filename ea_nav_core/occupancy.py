@@ -13,10 +13,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ['OccupancyGrid', 'clearance_field', 'dedupe_points']
+__all__ = ['OccupancyGrid', 'as_obstacles_xy', 'clearance_field', 'dedupe_points']
 
 
-def _xy(points, name: str = 'obstacles_xy') -> np.ndarray:
+def as_obstacles_xy(points, name: str = 'obstacles_xy') -> np.ndarray:
+    """(M, 2) float64 obstacle points, checked (``ValueError`` naming ``name``); empty: (0, 2)."""
     p = np.asarray(points, dtype=np.float64)
     if p.size == 0:
         return np.zeros((0, 2))
@@ -50,7 +51,7 @@ class OccupancyGrid:
     ) -> OccupancyGrid:
         """Grid over ``bounds_xy = (x_min, x_max, y_min, y_max)`` (default: the points' box)
         grown by ``padding_m``; points outside the grid are left out."""
-        p = _xy(obstacles_xy)
+        p = as_obstacles_xy(obstacles_xy)
         if bounds_xy is None:
             if len(p) == 0:
                 raise ValueError('bounds_xy is required when there are no obstacle points')
@@ -124,7 +125,7 @@ def dedupe_points(obstacles_xy, resolution_m: float) -> np.ndarray:
     Every input point lies within one cell diagonal (``resolution_m * sqrt(2)``) of a kept
     point, and the kept points are a subset of the input (nothing is moved).
     """
-    p = _xy(obstacles_xy)
+    p = as_obstacles_xy(obstacles_xy)
     if len(p) == 0:
         return p
     cells = np.floor(p / resolution_m).astype(np.int64)

@@ -140,17 +140,45 @@ def calibrate_checkpoint(
     place). Episodes whose world seed appears in ``exclude_data`` (the training sets) are
     dropped; none left raises ``ValueError``."""
     from ea_nav_core.data.samples import model_timing
-    from ea_nav_core.data.sim_dataset import load_sim_episodes
     from ea_nav_core.evaluate.offline import build_test_set, predict_test_set
-    from ea_nav_core.evaluate.run import training_world_seeds
-    from ea_nav_core.model.checkpoint import load_checkpoint, read_metadata, save_checkpoint
-    from ea_nav_core.policy import CORRECTION_THRESHOLD_KEY
+    from ea_nav_core.model.checkpoint import load_checkpoint, save_checkpoint
     from ea_nav_core.sim.catalogue import square_sizes
     from ea_nav_core.sim.simulator import CONTROL_DT_S
 
     if frame_stride < 1:
         raise ValueError(f'calibrate.frame_stride must be >= 1, got {frame_stride}')
     model = load_checkpoint(checkpoint)
+    records, exclude = _validation_records(val_data, exclude_data)
+    timing = model_timing(model.cfg, CONTROL_DT_S)
+    test = build_test_set(records, timing, square_sizes(size_base), frame_stride, seed)
+    _, p_corr = predict_test_set(model, records, timing, test)
+    risky = test.dist.min(axis=1) < risk_threshold
+    sweep = choose_tau(p_corr[risky], test.feasible[risky], max_mda_deg=max_mda_deg)
+    if closed_loop_episodes > 0:
+        sweep = _closed_loop_choice(
+            model, sweep, closed_loop_kinds, closed_loop_episodes, exclude, size_base
+        )
+    data = {
+        'val_data': [str(v) for v in val_data],
+        'episodes': len(records),
+        'frame_stride': frame_stride,
+        'high_risk_samples': sweep.n_samples,
+        'risk_threshold': risk_threshold,
+        'offline_tau': sweep.offline_tau if sweep.offline_tau is not None else sweep.tau,
+        'closed_loop': sweep.closed_loop,
+    }
+    save_checkpoint(model, out or checkpoint, _calibrated_metadata(checkpoint, sweep, data))
+    if report is not None:
+        _write_report(report, checkpoint, val_data, len(records), sweep)
+    return sweep
+
+
+def _validation_records(val_data: list[str], exclude_data: list[str] | None):
+    """The episodes under ``val_data`` minus the world seeds of ``exclude_data``, and those
+    seeds; ``ValueError`` when none is left."""
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
+    from ea_nav_core.evaluate.run import training_world_seeds
+
     records, _ = load_sim_episodes(val_data)
     exclude = training_world_seeds(exclude_data or [])
     records = [r for r in records if r.world_seed not in exclude]
@@ -159,48 +187,35 @@ def calibrate_checkpoint(
             f'calibrate: no validation episode left under {val_data} (after dropping the '
             f'world seeds of {exclude_data})'
         )
-    timing = model_timing(model.cfg, CONTROL_DT_S)
-    test = build_test_set(records, timing, square_sizes(size_base), frame_stride, seed)
-    _, p_corr = predict_test_set(model, records, timing, test)
-    risky = test.dist.min(axis=1) < risk_threshold
-    sweep = choose_tau(p_corr[risky], test.feasible[risky], max_mda_deg=max_mda_deg)
-    if closed_loop_episodes > 0:
-        taus = sorted({*CLOSED_LOOP_TAUS, sweep.tau})
-        scores = closed_loop_scores(
-            model,
-            taus,
-            closed_loop_kinds,
-            closed_loop_episodes,
-            exclude=exclude,
-            robot=size_base,
-        )
-        best = max(taus, key=lambda t: (scores[t]['mean_SR'], t))
-        crit = (
-            f'max closed-loop SR (correction on, {closed_loop_episodes} validation worlds per '
-            f'kind {"/".join(closed_loop_kinds)}, `{size_base}`, seeds from '
-            f'{CLOSED_LOOP_SEED0}; ties: larger tau) among {taus}; {taus} includes the offline '
-            f'choice {sweep.tau:g} ({sweep.criterion})'
-        )
-        sweep = TauSweep(best, sweep.rows, sweep.n_samples, crit, sweep.tau, scores)
+    return records, exclude
+
+
+def _closed_loop_choice(model, sweep: TauSweep, kinds, episodes: int, exclude, robot: str):
+    """The closed-loop criterion: the best mean SR among ``CLOSED_LOOP_TAUS`` and the offline
+    choice of ``sweep``, as a new ``TauSweep`` that keeps the offline rows."""
+    taus = sorted({*CLOSED_LOOP_TAUS, sweep.tau})
+    scores = closed_loop_scores(model, taus, kinds, episodes, exclude=exclude, robot=robot)
+    best = max(taus, key=lambda t: (scores[t]['mean_SR'], t))
+    crit = (
+        f'max closed-loop SR (correction on, {episodes} validation worlds per '
+        f'kind {"/".join(kinds)}, `{robot}`, seeds from '
+        f'{CLOSED_LOOP_SEED0}; ties: larger tau) among {taus}; {taus} includes the offline '
+        f'choice {sweep.tau:g} ({sweep.criterion})'
+    )
+    return TauSweep(best, sweep.rows, sweep.n_samples, crit, sweep.tau, scores)
+
+
+def _calibrated_metadata(checkpoint, sweep: TauSweep, data: dict) -> dict:
+    """The checkpoint's metadata with the chosen tau, its criterion and ``data`` (JSON)."""
+    from ea_nav_core.model.checkpoint import read_metadata
+    from ea_nav_core.policy import CORRECTION_THRESHOLD_KEY
+
     meta = read_metadata(checkpoint)
     extra = {k: v for k, v in meta.items() if k not in ('format', 'ea_nav_config')}
     extra[CORRECTION_THRESHOLD_KEY] = f'{sweep.tau:g}'
     extra['correction_threshold_criterion'] = sweep.criterion
-    extra['correction_threshold_data'] = json.dumps(
-        {
-            'val_data': [str(v) for v in val_data],
-            'episodes': len(records),
-            'frame_stride': frame_stride,
-            'high_risk_samples': sweep.n_samples,
-            'risk_threshold': risk_threshold,
-            'offline_tau': sweep.offline_tau if sweep.offline_tau is not None else sweep.tau,
-            'closed_loop': sweep.closed_loop,
-        }
-    )
-    save_checkpoint(model, out or checkpoint, extra)
-    if report is not None:
-        _write_report(report, checkpoint, val_data, len(records), sweep)
-    return sweep
+    extra['correction_threshold_data'] = json.dumps(data)
+    return extra
 
 
 def _write_report(path, checkpoint, val_data, n_episodes: int, sweep: TauSweep) -> Path:

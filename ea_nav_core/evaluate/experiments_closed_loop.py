@@ -22,6 +22,7 @@ from ea_nav_core.evaluate.report import (
     fmt_rate,
     markdown_table,
     pyplot,
+    save_figure,
     write_markdown,
 )
 
@@ -132,6 +133,40 @@ def navigation_experiment(
 ) -> tuple[Path, dict]:
     """Table 4: SR / CR / timeouts with intervals per (robot, world kind, method)."""
     out = Path(cfg.out)
+    jobs, worlds_info = _navigation_jobs(cfg, pool, methods, exclude)
+    outs = pool.map(run_episode_job, jobs, desc='navigation episodes')
+    by: dict[tuple, list] = {}
+    for job, o in zip(jobs, outs, strict=True):
+        by.setdefault((job.robot, job.kind, job.method), []).append(o)
+    results: dict = {}
+    for robot in cfg.robot:
+        for kind in NAV_KINDS:
+            for m in methods:
+                s = rate_summary(by[(robot, kind, m)])
+                results.setdefault(robot, {}).setdefault(kind, {})[m] = s
+                _cell_log(log, f'{robot} {kind} {m}', s)
+    _write_csv(
+        out / 'table4_navigation_episodes.csv',
+        [{**o.as_row(), 'robot': j.robot} for j, o in zip(jobs, outs, strict=True)],
+    )
+    effects = {}
+    sections = _navigation_intro(cfg, worlds_info)
+    for robot in cfg.robot:
+        sections.append(f'## `{robot}`')
+        sections += _navigation_robot_tables(results[robot], methods)
+        effects[robot] = _effects_section(robot, methods, by, sections)
+    png = out / 'table4_navigation.png'
+    _navigation_plot(cfg, results, methods, png)
+    sections.append(f'![navigation]({png.name})')
+    md = write_markdown(
+        out / 'table4_navigation.md', 'Table 4: closed-loop navigation (sim)', sections
+    )
+    return md, {'results': results, 'effects': effects, 'worlds': worlds_info}
+
+
+def _navigation_jobs(cfg, pool, methods: list[str], exclude: set[int]) -> tuple[list, dict]:
+    """The episodes of Table 4 (every method on the same held-out worlds of each cell) and
+    the worlds chosen per (robot, kind)."""
     jobs: list[EpisodeJob] = []
     worlds_info: dict = {}
     for robot in cfg.robot:
@@ -150,23 +185,12 @@ def navigation_experiment(
                             m, kind, s, robot, '', plan[''][1], cfg.image_size, cfg.max_steps
                         )
                     )
-    outs = pool.map(run_episode_job, jobs, desc='navigation episodes')
-    by: dict[tuple, list] = {}
-    for job, o in zip(jobs, outs, strict=True):
-        by.setdefault((job.robot, job.kind, job.method), []).append(o)
-    results: dict = {}
-    for robot in cfg.robot:
-        for kind in NAV_KINDS:
-            for m in methods:
-                s = rate_summary(by[(robot, kind, m)])
-                results.setdefault(robot, {}).setdefault(kind, {})[m] = s
-                _cell_log(log, f'{robot} {kind} {m}', s)
-    _write_csv(
-        out / 'table4_navigation_episodes.csv',
-        [{**o.as_row(), 'robot': j.robot} for j, o in zip(jobs, outs, strict=True)],
-    )
-    effects = {}
-    sections = [
+    return jobs, worlds_info
+
+
+def _navigation_intro(cfg, worlds_info: dict) -> list[str]:
+    """The opening sections of Table 4: the protocol, the methods, the worlds."""
+    return [
         f'Bodies: {", ".join(f"`{r}`" for r in cfg.robot)}; {cfg.episodes} held-out worlds per '
         f'(body, kind), seeds counted up from {cfg.world_seed0} (+10000 per kind; the same '
         'seeds for every body), skipping training world seeds and worlds where the privileged '
@@ -184,64 +208,53 @@ def navigation_experiment(
         "predicted under the risk threshold; totals over the cell's episodes.",
         _worlds_table('Body / kind', 'No expert path skipped', worlds_info),
     ]
-    for robot in cfg.robot:
-        res = results[robot]
-        sections.append(f'## `{robot}`')
-        sections.append(
-            markdown_table(
-                ['Method'] + [f'{k} SR' for k in NAV_KINDS],
-                [
-                    [NAV_METHODS[m]]
-                    + [fmt_rate(res[k][m]['success'], res[k][m]['n']) for k in NAV_KINDS]
-                    for m in methods
-                ],
-            )
-        )
-        rows = []
-        for m in methods:
-            for k in NAV_KINDS:
-                s = res[k][m]
-                rows.append(
-                    [
-                        NAV_METHODS[m],
-                        k,
-                        s['n'],
-                        fmt_rate(s['success'], s['n']),
-                        fmt_rate(s['collided'], s['n']),
-                        fmt_rate(s['timeout'], s['n']),
-                        fmt_pct(s['SPL']),
-                        s['corrections'],
-                        s['stops'],
-                        s['risky_ticks'],
-                        s['ticks'],
-                    ]
-                )
-        sections.append(
-            markdown_table(
-                [
-                    'Method',
-                    'World',
-                    'n',
-                    'SR',
-                    'CR',
-                    'Timeout',
-                    'SPL',
-                    'Correction ticks',
-                    'Stop-turn ticks',
-                    'Risky ticks',
-                    'Ticks',
-                ],
-                rows,
-            )
-        )
-        effects[robot] = _effects_section(robot, methods, by, sections)
-    png = out / 'table4_navigation.png'
-    _navigation_plot(cfg, results, methods, png)
-    sections.append(f'![navigation]({png.name})')
-    md = write_markdown(
-        out / 'table4_navigation.md', 'Table 4: closed-loop navigation (sim)', sections
+
+
+def _navigation_robot_tables(res: dict, methods: list[str]) -> list[str]:
+    """One body's SR table (method x kind) and its detailed table (method, kind)."""
+    sr_table = markdown_table(
+        ['Method'] + [f'{k} SR' for k in NAV_KINDS],
+        [
+            [NAV_METHODS[m]] + [fmt_rate(res[k][m]['success'], res[k][m]['n']) for k in NAV_KINDS]
+            for m in methods
+        ],
     )
-    return md, {'results': results, 'effects': effects, 'worlds': worlds_info}
+    rows = []
+    for m in methods:
+        for k in NAV_KINDS:
+            s = res[k][m]
+            rows.append(
+                [
+                    NAV_METHODS[m],
+                    k,
+                    s['n'],
+                    fmt_rate(s['success'], s['n']),
+                    fmt_rate(s['collided'], s['n']),
+                    fmt_rate(s['timeout'], s['n']),
+                    fmt_pct(s['SPL']),
+                    s['corrections'],
+                    s['stops'],
+                    s['risky_ticks'],
+                    s['ticks'],
+                ]
+            )
+    detail = markdown_table(
+        [
+            'Method',
+            'World',
+            'n',
+            'SR',
+            'CR',
+            'Timeout',
+            'SPL',
+            'Correction ticks',
+            'Stop-turn ticks',
+            'Risky ticks',
+            'Ticks',
+        ],
+        rows,
+    )
+    return [sr_table, detail]
 
 
 def _pooled(by: dict, robot: str, method: str) -> list:
@@ -339,9 +352,7 @@ def _navigation_plot(cfg, results: dict, methods: list[str], png: Path) -> None:
             ax.set_title(f'{robot}: {rate} with Wilson 95 % intervals', fontsize=9)
         axes[r_i, 0].legend(fontsize=7)
     fig.suptitle(f'Closed-loop navigation, {cfg.episodes} worlds per cell')
-    fig.tight_layout()
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    save_figure(fig, png)
 
 
 # --------------------------------------------------------------------------- Table 5 / Fig. 8
@@ -352,158 +363,25 @@ def embodiment_experiment(
 
     The size-appropriate route is the one the privileged expert's plan takes for that body in
     that world; an episode is a route match only when it reaches the goal by that route."""
-    from ea_nav_core.metrics import wilson_interval
     from ea_nav_core.sim.plot import plot_topdown
     from ea_nav_core.sim.worlds import make_world
 
     out = Path(cfg.out)
-    jobs: list[EpisodeJob] = []
-    expected: dict[tuple, str | None] = {}
-    cells: list[tuple[str, str]] = []
-    worlds_info: dict = {}
-    for r_i, robot in enumerate(cfg.embodiment_robots):
-        for k_i, kind in enumerate(EMBODIMENT_KINDS):
-            seed0 = cfg.world_seed0 + 100_000 + 10_000 * (3 * r_i + k_i)
-            worlds, counts = select_worlds(
-                pool,
-                kind,
-                robot,
-                cfg.embodiment_episodes,
-                seed0,
-                exclude,
-                sizes=BODY_SIZES,
-                need_route=True,
-            )
-            cells.append((robot, kind))
-            worlds_info[f'{robot}/{kind}'] = {
-                'seed0': seed0,
-                'seeds': [s for s, _ in worlds],
-                **counts,
-            }
-            for m in methods:
-                for size in BODY_SIZES:
-                    for s, plan in worlds:
-                        expected[(robot, kind, size, s)] = plan[size][0]
-                        jobs.append(
-                            EpisodeJob(
-                                m,
-                                kind,
-                                s,
-                                robot,
-                                size,
-                                plan[size][1],
-                                cfg.image_size,
-                                cfg.max_steps,
-                            )
-                        )
+    jobs, expected, cells, worlds_info = _embodiment_jobs(cfg, pool, methods, exclude)
     outs = pool.map(run_episode_job, jobs, desc='embodiment episodes')
-    by: dict[tuple, list] = {}
-    rows_csv = []
-    for job, o in zip(jobs, outs, strict=True):
-        exp = expected[(job.robot, job.kind, job.size, job.seed)]
-        match = route_match(o, exp)
-        by.setdefault((job.robot, job.kind, job.size, job.method), []).append((o, exp, match))
-        rows_csv.append(
-            {
-                **o.as_row(),
-                'robot': job.robot,
-                'size': job.size,
-                'expected_route': exp,
-                'route_match': match,
-            }
-        )
+    by, rows_csv = _route_matches(jobs, outs, expected)
     _write_csv(out / 'table5_embodiment_episodes.csv', rows_csv)
     results: dict = {}
     rows = []
     for m in methods:
         for robot, kind in cells:
             for size in BODY_SIZES:
-                items = by[(robot, kind, size, m)]
-                outs_c = [o for o, _, _ in items]
-                s = rate_summary(outs_c)
-                k_match = sum(match for _, _, match in items)
-                wrong = sum(o.success and not match for o, _, match in items)
-                taken = [o.route or 'none' for o in outs_c]
-                taken_ok = [o.route or 'none' for o in outs_c if o.success]
-                exp = [str(e) for _, e, _ in items]
-                cell = {
-                    **s,
-                    'route_match_k': int(k_match),
-                    'route_match': k_match / s['n'],
-                    'route_match_ci': wilson_interval(k_match, s['n']),
-                    'wrong_route_successes': int(wrong),
-                    'taken': taken,
-                    'expected': exp,
-                }
+                cell, row = _embodiment_cell(by[(robot, kind, size, m)])
                 results['/'.join((m, robot, kind, size))] = cell
-                _cell_log(log, f'{m} {robot} {kind} {size}', s)
-                rows.append(
-                    [
-                        NAV_METHODS[m],
-                        robot,
-                        kind,
-                        size,
-                        s['n'],
-                        fmt_rate(k_match, s['n']),
-                        fmt_rate(s['success'], s['n']),
-                        fmt_rate(s['collided'], s['n']),
-                        fmt_rate(s['timeout'], s['n']),
-                        wrong,
-                        _counts(exp),
-                        _counts(taken_ok) or '-',
-                        _counts(taken),
-                    ]
-                )
-    overall: dict = {}
-    overall_rows = []
-    for m in methods:
-        cells_m = [v for k, v in results.items() if k.startswith(m + '/')]
-        n = sum(v['n'] for v in cells_m)
-        k_match = sum(v['route_match_k'] for v in cells_m)
-        k_coll = sum(v['collided'] for v in cells_m)
-        k_succ = sum(v['success'] for v in cells_m)
-        overall[m] = {
-            'n': n,
-            'route_match': k_match / n if n else float('nan'),
-            'route_match_ci': wilson_interval(k_match, n),
-            'CR': k_coll / n if n else float('nan'),
-            'CR_ci': wilson_interval(k_coll, n),
-            'SR': k_succ / n if n else float('nan'),
-        }
-        per_size = []
-        for size in BODY_SIZES:
-            cs = [
-                v for k, v in results.items() if k.startswith(m + '/') and k.endswith('/' + size)
-            ]
-            ns, ks = sum(v['n'] for v in cs), sum(v['route_match_k'] for v in cs)
-            per_size.append(fmt_rate(ks, ns))
-        overall_rows.append(
-            [
-                NAV_METHODS[m],
-                n,
-                fmt_rate(k_match, n),
-                *per_size,
-                fmt_rate(k_succ, n),
-                fmt_rate(k_coll, n),
-            ]
-        )
+                _cell_log(log, f'{m} {robot} {kind} {size}', cell)
+                rows.append([NAV_METHODS[m], robot, kind, size, *row])
+    overall, overall_rows = _embodiment_overall(methods, results)
     plots = _embodiment_plots(cfg, cells, worlds_info, by, methods, out, make_world, plot_topdown)
-    checks = []
-    if 'ours_corr' in overall:
-        o = overall['ours_corr']
-        checks.append(
-            f'**Goal check** (ours w/ corr): route match over all cells '
-            f'{fmt_pct(o["route_match"])} % {_ci(o["route_match_ci"])} (goal >= 90 %: '
-            f'{"met" if o["route_match"] >= 0.9 else "not met"}); CR over all cells '
-            f'{fmt_pct(o["CR"])} % {_ci(o["CR_ci"])} (goal <= 10 %: '
-            f'{"met" if o["CR"] <= 0.1 else "not met"}).'
-        )
-    if 'expert' in overall:
-        checks.append(
-            f'The privileged expert, tracking its own plan, matches its route in '
-            f'{fmt_pct(overall["expert"]["route_match"])} % of the episodes: the ceiling of the '
-            'metric with this tracker and these route regions.'
-        )
     md = write_markdown(
         out / 'table5_embodiment.md',
         'Figure 8 / Table 5: embodiment awareness (sim)',
@@ -547,12 +425,174 @@ def embodiment_experiment(
                 ],
                 overall_rows,
             ),
-            '\n'.join(checks) if checks else '',
+            _embodiment_checks(overall),
             _worlds_table('Robot / kind', 'Skipped (no path / route)', worlds_info),
             '\n'.join(f'![{p}]({p})' for p in plots),
         ],
     )
     return md, {'cells': results, 'overall': overall, 'worlds': worlds_info}
+
+
+def _embodiment_jobs(cfg, pool, methods: list[str], exclude: set[int]):
+    """The episodes of Table 5 (every method and size on the same worlds of each cell):
+    ``(jobs, expected route per (robot, kind, size, seed), cells, worlds per cell)``."""
+    jobs: list[EpisodeJob] = []
+    expected: dict[tuple, str | None] = {}
+    cells: list[tuple[str, str]] = []
+    worlds_info: dict = {}
+    for r_i, robot in enumerate(cfg.embodiment_robots):
+        for k_i, kind in enumerate(EMBODIMENT_KINDS):
+            seed0 = cfg.world_seed0 + 100_000 + 10_000 * (3 * r_i + k_i)
+            worlds, counts = select_worlds(
+                pool,
+                kind,
+                robot,
+                cfg.embodiment_episodes,
+                seed0,
+                exclude,
+                sizes=BODY_SIZES,
+                need_route=True,
+            )
+            cells.append((robot, kind))
+            worlds_info[f'{robot}/{kind}'] = {
+                'seed0': seed0,
+                'seeds': [s for s, _ in worlds],
+                **counts,
+            }
+            for m in methods:
+                for size in BODY_SIZES:
+                    for s, plan in worlds:
+                        expected[(robot, kind, size, s)] = plan[size][0]
+                        jobs.append(
+                            EpisodeJob(
+                                m,
+                                kind,
+                                s,
+                                robot,
+                                size,
+                                plan[size][1],
+                                cfg.image_size,
+                                cfg.max_steps,
+                            )
+                        )
+    return jobs, expected, cells, worlds_info
+
+
+def _route_matches(jobs: list, outs: list, expected: dict) -> tuple[dict, list[dict]]:
+    """Each episode with its expected route and whether it matched: grouped by (robot, kind,
+    size, method) as (outcome, expected, match) items, and as the episode CSV's rows."""
+    by: dict[tuple, list] = {}
+    rows_csv = []
+    for job, o in zip(jobs, outs, strict=True):
+        exp = expected[(job.robot, job.kind, job.size, job.seed)]
+        match = route_match(o, exp)
+        by.setdefault((job.robot, job.kind, job.size, job.method), []).append((o, exp, match))
+        rows_csv.append(
+            {
+                **o.as_row(),
+                'robot': job.robot,
+                'size': job.size,
+                'expected_route': exp,
+                'route_match': match,
+            }
+        )
+    return by, rows_csv
+
+
+def _embodiment_cell(items: list) -> tuple[dict, list]:
+    """One (method, robot, kind, size) cell from its (outcome, expected route, match) items:
+    its summary and its Table 5 row from ``n`` on."""
+    from ea_nav_core.metrics import wilson_interval
+
+    outs_c = [o for o, _, _ in items]
+    s = rate_summary(outs_c)
+    k_match = sum(match for _, _, match in items)
+    wrong = sum(o.success and not match for o, _, match in items)
+    taken = [o.route or 'none' for o in outs_c]
+    taken_ok = [o.route or 'none' for o in outs_c if o.success]
+    exp = [str(e) for _, e, _ in items]
+    cell = {
+        **s,
+        'route_match_k': int(k_match),
+        'route_match': k_match / s['n'],
+        'route_match_ci': wilson_interval(k_match, s['n']),
+        'wrong_route_successes': int(wrong),
+        'taken': taken,
+        'expected': exp,
+    }
+    row = [
+        s['n'],
+        fmt_rate(k_match, s['n']),
+        fmt_rate(s['success'], s['n']),
+        fmt_rate(s['collided'], s['n']),
+        fmt_rate(s['timeout'], s['n']),
+        wrong,
+        _counts(exp),
+        _counts(taken_ok) or '-',
+        _counts(taken),
+    ]
+    return cell, row
+
+
+def _embodiment_overall(methods: list[str], results: dict) -> tuple[dict, list]:
+    """Per method, the cells pooled: rates with intervals, and the 'over all cells' rows."""
+    from ea_nav_core.metrics import wilson_interval
+
+    overall: dict = {}
+    overall_rows = []
+    for m in methods:
+        cells_m = [v for k, v in results.items() if k.startswith(m + '/')]
+        n = sum(v['n'] for v in cells_m)
+        k_match = sum(v['route_match_k'] for v in cells_m)
+        k_coll = sum(v['collided'] for v in cells_m)
+        k_succ = sum(v['success'] for v in cells_m)
+        overall[m] = {
+            'n': n,
+            'route_match': k_match / n if n else float('nan'),
+            'route_match_ci': wilson_interval(k_match, n),
+            'CR': k_coll / n if n else float('nan'),
+            'CR_ci': wilson_interval(k_coll, n),
+            'SR': k_succ / n if n else float('nan'),
+        }
+        per_size = []
+        for size in BODY_SIZES:
+            cs = [
+                v for k, v in results.items() if k.startswith(m + '/') and k.endswith('/' + size)
+            ]
+            ns, ks = sum(v['n'] for v in cs), sum(v['route_match_k'] for v in cs)
+            per_size.append(fmt_rate(ks, ns))
+        overall_rows.append(
+            [
+                NAV_METHODS[m],
+                n,
+                fmt_rate(k_match, n),
+                *per_size,
+                fmt_rate(k_succ, n),
+                fmt_rate(k_coll, n),
+            ]
+        )
+    return overall, overall_rows
+
+
+def _embodiment_checks(overall: dict) -> str:
+    """The goal check of ours (w/ corr) and the expert's ceiling, as Markdown ('' if neither)."""
+    checks = []
+    if 'ours_corr' in overall:
+        o = overall['ours_corr']
+        checks.append(
+            f'**Goal check** (ours w/ corr): route match over all cells '
+            f'{fmt_pct(o["route_match"])} % {_ci(o["route_match_ci"])} (goal >= 90 %: '
+            f'{"met" if o["route_match"] >= 0.9 else "not met"}); CR over all cells '
+            f'{fmt_pct(o["CR"])} % {_ci(o["CR_ci"])} (goal <= 10 %: '
+            f'{"met" if o["CR"] <= 0.1 else "not met"}).'
+        )
+    if 'expert' in overall:
+        checks.append(
+            f'The privileged expert, tracking its own plan, matches its route in '
+            f'{fmt_pct(overall["expert"]["route_match"])} % of the episodes: the ceiling of the '
+            'metric with this tracker and these route regions.'
+        )
+    return '\n'.join(checks) if checks else ''
 
 
 def _ci(ci) -> str:
@@ -649,10 +689,8 @@ def pretrain_experiment(cfg, runs: list[str], val_loss: dict, sr: dict) -> Path:
     labels = [Path(r).name for r in runs]
     axes[1].bar(labels, [val_loss.get(r, np.nan) for r in runs])
     axes[1].set_ylabel('held-out BC loss')
-    fig.tight_layout()
     out = Path(cfg.out)
-    fig.savefig(out / 'fig7b_pretrain_ablation.png', dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / 'fig7b_pretrain_ablation.png')
     robot = cfg.robot[0] if cfg.robot else 'turtlebot4'
     return write_markdown(
         out / 'fig7b_pretrain_ablation.md',

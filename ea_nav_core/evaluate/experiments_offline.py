@@ -17,6 +17,7 @@ from ea_nav_core.evaluate.report import (
     fmt_rate,
     markdown_table,
     pyplot,
+    save_figure,
     write_markdown,
 )
 
@@ -76,7 +77,51 @@ def perception_table(
         test,
         lambda m: (int(m.sum()), int((true_min[m] < delta).sum()), int((true_min[m] < 0).sum())),
     )
-    rows = []
+    rows = _perception_rows(
+        test, true_min, delta, counts, (pred_aug, res_aug), (pred_noaug, res_no)
+    )
+    out = Path(cfg.out)
+    _perception_plot(test, true_min, delta, pred_aug, pred_noaug, res_aug, res_no, out)
+    md = write_markdown(
+        out / 'table2_perception.md',
+        'Table 2: Spatial Perception (sim)',
+        [
+            f'Held-out test set: {n_episodes} episodes (generator seed {cfg.test_seed}, robot '
+            f'platforms, easy/hard/indoor), {n_frames} source frames (every '
+            f'{cfg.test_frame_stride}th), each {LABEL_TEXT[labels]}, for every size (square '
+            f'footprints on `{cfg.size_base}` height). High-risk: label min distance < {delta} '
+            f'm; TPR, TPR*, FAR in % with the Wilson 95 % interval, MAE in m (labels clipped at '
+            f'{max_distance_m:g} m as in training).',
+            markdown_table(_perception_header(res_no is not None), rows),
+            '![perception](table2_perception.png)',
+            '**Goal check** (TPR >= 85 % and FAR <= 2 % at every size, Aug >= 2x no-Aug TPR):\n'
+            + '\n'.join(_perception_checks(res_aug, res_no)),
+        ],
+    )
+    return md, {'aug': res_aug, 'noaug': res_no, 'counts': counts}
+
+
+def _perception_header(with_noaug: bool) -> list[str]:
+    header = [
+        'Size',
+        'Samples',
+        'High-risk',
+        'Collision',
+        'TPR (Aug)',
+        'TPR* (Aug)',
+        'FAR (Aug)',
+        'MAE m (Aug)',
+    ]
+    if with_noaug:
+        header += ['TPR (no Aug)', 'TPR* (no Aug)', 'FAR (no Aug)', 'MAE m (no Aug)']
+    return header
+
+
+def _perception_rows(test, true_min, delta, counts, aug, noaug) -> list[list]:
+    """One Table 2 row per size: counts, then TPR / TPR* / FAR / MAE with and without Aug.
+
+    ``aug`` and ``noaug``: (predictions, per-size metrics); ``noaug``'s are None when absent.
+    """
     names_all = np.array(test.size)
 
     def cells(pred, r, m):
@@ -89,24 +134,19 @@ def perception_table(
             fmt(r['MAE']),
         ]
 
+    (pred_aug, res_aug), (pred_noaug, res_no) = aug, noaug
+    rows = []
     for s, r in res_aug.items():
         m = names_all == s
         row = [s, *counts[s], *cells(pred_aug, r, m)]
         if res_no is not None:
             row += cells(pred_noaug, res_no[s], m)
         rows.append(row)
-    header = [
-        'Size',
-        'Samples',
-        'High-risk',
-        'Collision',
-        'TPR (Aug)',
-        'TPR* (Aug)',
-        'FAR (Aug)',
-        'MAE m (Aug)',
-    ]
-    if res_no is not None:
-        header += ['TPR (no Aug)', 'TPR* (no Aug)', 'FAR (no Aug)', 'MAE m (no Aug)']
+    return rows
+
+
+def _perception_checks(res_aug: dict, res_no: dict | None) -> list[str]:
+    """The goal check lines of Table 2, one per size."""
     checks = []
     for s, r in res_aug.items():
         ok = r['TPR'] >= 0.85 and r['FAR'] <= 0.02
@@ -126,6 +166,12 @@ def perception_table(
             else:
                 line += f'; no-Aug TPR is 0 (goal >= 2x: {"met" if a > 0 else "not met"})'
         checks.append(line)
+    return checks
+
+
+def _perception_plot(test, true_min, delta, pred_aug, pred_noaug, res_aug, res_no, out: Path):
+    """``table2_perception.png``: TPR per size, and predicted vs true minimum distance for
+    the middle size."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     sizes = list(res_aug)
@@ -148,82 +194,15 @@ def perception_table(
     axes[1].set_xlabel(f'true min distance (m), size {sizes[len(sizes) // 2]}')
     axes[1].set_ylabel('predicted min distance (m)')
     axes[1].legend()
-    fig.tight_layout()
-    out = Path(cfg.out)
-    fig.savefig(out / 'table2_perception.png', dpi=110)
-    plt.close(fig)
-    md = write_markdown(
-        out / 'table2_perception.md',
-        'Table 2: Spatial Perception (sim)',
-        [
-            f'Held-out test set: {n_episodes} episodes (generator seed {cfg.test_seed}, robot '
-            f'platforms, easy/hard/indoor), {n_frames} source frames (every '
-            f'{cfg.test_frame_stride}th), each {LABEL_TEXT[labels]}, for every size (square '
-            f'footprints on `{cfg.size_base}` height). High-risk: label min distance < {delta} '
-            f'm; TPR, TPR*, FAR in % with the Wilson 95 % interval, MAE in m (labels clipped at '
-            f'{max_distance_m:g} m as in training).',
-            markdown_table(header, rows),
-            '![perception](table2_perception.png)',
-            '**Goal check** (TPR >= 85 % and FAR <= 2 % at every size, Aug >= 2x no-Aug TPR):\n'
-            + '\n'.join(checks),
-        ],
-    )
-    return md, {'aug': res_aug, 'noaug': res_no, 'counts': counts}
+    save_figure(fig, out / 'table2_perception.png')
 
 
 def correction_table(cfg, test, p_corr: np.ndarray, labels: str = 'exact') -> tuple[Path, dict]:
-    from ea_nav_core.metrics import correction_metrics, random_correction_baseline
-
     delta = cfg.risk_threshold
     tau = cfg.correction_threshold
-    true_min = test.dist.min(axis=1)
-    risky = true_min < delta
-    names = np.array(test.size)
-    res = {}
-    rows = []
-    rng = np.random.default_rng(cfg.seed)
-    for s in dict.fromkeys(test.size):
-        m = (names == s) & risky
-        ours = correction_metrics(p_corr[m], test.feasible[m], tau)
-        rand = random_correction_baseline(test.feasible[m], rng)
-        any_feasible = float(test.feasible[m].any(1).mean()) if m.any() else float('nan')
-        n = int(m.sum())
-        res[s] = {'ours': ours, 'random': rand, 'n': n, 'any_feasible': any_feasible}
-        k_any = int(test.feasible[m].any(1).sum())
-        rows.append(
-            [
-                s,
-                n,
-                fmt_rate(k_any, n),
-                fmt_rate(int(round(ours['CSR'] * n)) if n else 0, n),
-                fmt(ours['MDA'], 1),
-                fmt_pct(ours['IoU_bin']),
-                fmt_rate(int(round(rand['CSR'] * n)) if n else 0, n),
-                fmt(rand['MDA'], 1),
-            ]
-        )
-    checks = []
-    for s, r in res.items():
-        o, q = r['ours'], r['random']
-        ok = o['CSR'] >= 0.7 and o['MDA'] <= 15 and o['CSR'] > q['CSR']
-        checks.append(
-            f'- {s}: CSR {fmt_pct(o["CSR"])} % (random {fmt_pct(q["CSR"])} %), MDA '
-            f'{fmt(o["MDA"], 1)} deg -> {"met" if ok else "not met"}'
-        )
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 3.6))
-    sizes = list(res)
-    x = np.arange(len(sizes))
-    ax.bar(x - 0.2, [100 * res[s]['ours']['CSR'] for s in sizes], 0.4, label='Ours')
-    ax.bar(x + 0.2, [100 * res[s]['random']['CSR'] for s in sizes], 0.4, label='Random')
-    ax.axhline(70, color='k', lw=0.8, ls='--')
-    ax.set_xticks(x, sizes)
-    ax.set_ylabel('CSR (%)')
-    ax.legend()
-    fig.tight_layout()
+    res, rows = _correction_results(test, p_corr, delta, tau, np.random.default_rng(cfg.seed))
     out = Path(cfg.out)
-    fig.savefig(out / 'table3_correction.png', dpi=110)
-    plt.close(fig)
+    _correction_plot(res, out)
     md = write_markdown(
         out / 'table3_correction.md',
         'Table 3: Risk-Aware Correction (sim)',
@@ -250,7 +229,67 @@ def correction_table(cfg, test, p_corr: np.ndarray, labels: str = 'exact') -> tu
             ),
             '![correction](table3_correction.png)',
             '**Goal check** (CSR >= 70 %, MDA <= 15 deg, above random at every size):\n'
-            + '\n'.join(checks),
+            + '\n'.join(_correction_checks(res)),
         ],
     )
     return md, res
+
+
+def _correction_results(test, p_corr, delta: float, tau: float, rng) -> tuple[dict, list]:
+    """Per size, ours and the random baseline on the high-risk samples: (results, rows)."""
+    from ea_nav_core.metrics import correction_metrics, random_correction_baseline
+
+    true_min = test.dist.min(axis=1)
+    risky = true_min < delta
+    names = np.array(test.size)
+    res = {}
+    rows = []
+    for s in dict.fromkeys(test.size):
+        m = (names == s) & risky
+        ours = correction_metrics(p_corr[m], test.feasible[m], tau)
+        rand = random_correction_baseline(test.feasible[m], rng)
+        any_feasible = float(test.feasible[m].any(1).mean()) if m.any() else float('nan')
+        n = int(m.sum())
+        res[s] = {'ours': ours, 'random': rand, 'n': n, 'any_feasible': any_feasible}
+        k_any = int(test.feasible[m].any(1).sum())
+        rows.append(
+            [
+                s,
+                n,
+                fmt_rate(k_any, n),
+                fmt_rate(int(round(ours['CSR'] * n)) if n else 0, n),
+                fmt(ours['MDA'], 1),
+                fmt_pct(ours['IoU_bin']),
+                fmt_rate(int(round(rand['CSR'] * n)) if n else 0, n),
+                fmt(rand['MDA'], 1),
+            ]
+        )
+    return res, rows
+
+
+def _correction_checks(res: dict) -> list[str]:
+    """The goal check lines of Table 3, one per size."""
+    checks = []
+    for s, r in res.items():
+        o, q = r['ours'], r['random']
+        ok = o['CSR'] >= 0.7 and o['MDA'] <= 15 and o['CSR'] > q['CSR']
+        checks.append(
+            f'- {s}: CSR {fmt_pct(o["CSR"])} % (random {fmt_pct(q["CSR"])} %), MDA '
+            f'{fmt(o["MDA"], 1)} deg -> {"met" if ok else "not met"}'
+        )
+    return checks
+
+
+def _correction_plot(res: dict, out: Path) -> None:
+    """``table3_correction.png``: CSR per size, ours against random."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    sizes = list(res)
+    x = np.arange(len(sizes))
+    ax.bar(x - 0.2, [100 * res[s]['ours']['CSR'] for s in sizes], 0.4, label='Ours')
+    ax.bar(x + 0.2, [100 * res[s]['random']['CSR'] for s in sizes], 0.4, label='Random')
+    ax.axhline(70, color='k', lw=0.8, ls='--')
+    ax.set_xticks(x, sizes)
+    ax.set_ylabel('CSR (%)')
+    ax.legend()
+    save_figure(fig, out / 'table3_correction.png')

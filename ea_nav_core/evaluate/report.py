@@ -14,6 +14,7 @@ __all__ = [
     'fmt_diff',
     'write_markdown',
     'pyplot',
+    'save_figure',
 ]
 
 
@@ -24,6 +25,13 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110) -> None:
+    """Lay ``fig`` out tightly, write it to ``path`` (PNG at ``dpi``) and close it."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
 
 
 def fmt_pct(x: float | None, digits: int = 1) -> str:

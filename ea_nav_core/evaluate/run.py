@@ -102,7 +102,6 @@ def _methods(wanted: list[str], specs: dict, what: str) -> list[str]:
 def run_evaluation(cfg: EvalConfig) -> list[Path]:
     from ea_nav_core.checkpoints import default_checkpoint_path
     from ea_nav_core.data.samples import model_timing
-    from ea_nav_core.evaluate.parallel import WorkerPool
     from ea_nav_core.sim.simulator import CONTROL_DT_S
 
     torch.set_num_threads(cfg.threads)
@@ -131,56 +130,77 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
         records, counts = held_out_records(cfg, exclude)
         facts['held_out'] = counts
     if exps & {'perception', 'correction'}:
-        from ea_nav_core.evaluate.experiments_offline import correction_table, perception_table
-        from ea_nav_core.evaluate.offline import build_test_set
-        from ea_nav_core.evaluate.offline import predict_test_set_shared as predict_test_set
-        from ea_nav_core.sim.catalogue import square_sizes
-
-        t0 = time.perf_counter()
-        test = build_test_set(
-            records,
-            timing,
-            square_sizes(cfg.size_base),
-            cfg.test_frame_stride,
-            cfg.seed,
-            labels=cfg.test_labels,
-            progress=cfg.progress,
-        )
-        n_frames = len({tuple(f) for f in test.frame.tolist()})
-        _log(
-            f'test set ({cfg.test_labels} labels): {len(test)} samples from {n_frames} frames '
-            f'({time.perf_counter() - t0:.0f} s)'
-        )
-        no_aug = _load(cfg.no_aug_checkpoint)
-        pred, p_corr = predict_test_set(ours, records, timing, test)
-        pred_no = predict_test_set(no_aug, records, timing, test)[0] if no_aug else None
-        if 'perception' in exps:
-            md, res = perception_table(
-                cfg,
-                test,
-                pred,
-                pred_no,
-                n_frames,
-                len(records),
-                ours.cfg.max_distance_m,
-                labels=cfg.test_labels,
-            )
-            written.append(md)
-            facts['perception'] = res['aug']
-            facts['perception_noaug'] = res['noaug']
-        if 'correction' in exps:
-            md, res = correction_table(cfg, test, p_corr, labels=cfg.test_labels)
-            written.append(md)
-            facts['correction'] = {
-                k: {
-                    'ours': v['ours'],
-                    'random': v['random'],
-                    'n': v['n'],
-                    'any_feasible': v['any_feasible'],
-                }
-                for k, v in res.items()
-            }
+        written += _offline_experiments(cfg, exps, ours, records, timing, facts)
     specs = _specs(cfg, ours_path, tau_ours, tau_no_token)
+    written += _closed_loop_experiments(cfg, exps, specs, records, timing, exclude, facts)
+    facts['wall_s'] = time.perf_counter() - t_start
+    walls = _merge_summary(out / 'summary.json', cfg, facts)
+    written.append(_write_readme(out, walls))
+    return written
+
+
+def _offline_experiments(cfg: EvalConfig, exps: set, ours, records, timing, facts) -> list[Path]:
+    """Tables 2 and 3 on the held-out test set, in this process; their numbers go to ``facts``."""
+    from ea_nav_core.evaluate.experiments_offline import correction_table, perception_table
+    from ea_nav_core.evaluate.offline import build_test_set
+    from ea_nav_core.evaluate.offline import predict_test_set_shared as predict_test_set
+    from ea_nav_core.sim.catalogue import square_sizes
+
+    written: list[Path] = []
+    t0 = time.perf_counter()
+    test = build_test_set(
+        records,
+        timing,
+        square_sizes(cfg.size_base),
+        cfg.test_frame_stride,
+        cfg.seed,
+        labels=cfg.test_labels,
+        progress=cfg.progress,
+    )
+    n_frames = len({tuple(f) for f in test.frame.tolist()})
+    _log(
+        f'test set ({cfg.test_labels} labels): {len(test)} samples from {n_frames} frames '
+        f'({time.perf_counter() - t0:.0f} s)'
+    )
+    no_aug = _load(cfg.no_aug_checkpoint)
+    pred, p_corr = predict_test_set(ours, records, timing, test)
+    pred_no = predict_test_set(no_aug, records, timing, test)[0] if no_aug else None
+    if 'perception' in exps:
+        md, res = perception_table(
+            cfg,
+            test,
+            pred,
+            pred_no,
+            n_frames,
+            len(records),
+            ours.cfg.max_distance_m,
+            labels=cfg.test_labels,
+        )
+        written.append(md)
+        facts['perception'] = res['aug']
+        facts['perception_noaug'] = res['noaug']
+    if 'correction' in exps:
+        md, res = correction_table(cfg, test, p_corr, labels=cfg.test_labels)
+        written.append(md)
+        facts['correction'] = {
+            k: {
+                'ours': v['ours'],
+                'random': v['random'],
+                'n': v['n'],
+                'any_feasible': v['any_feasible'],
+            }
+            for k, v in res.items()
+        }
+    return written
+
+
+def _closed_loop_experiments(
+    cfg: EvalConfig, exps: set, specs: dict, records, timing, exclude, facts
+) -> list[Path]:
+    """Table 4, Table 5 / Fig. 8 and Fig. 7(b) in the worker pool; numbers go to ``facts``."""
+    from ea_nav_core.evaluate.parallel import WorkerPool
+
+    written: list[Path] = []
     with WorkerPool(specs, cfg.workers, cfg.progress) as pool:
         if 'navigation' in exps:
             from ea_nav_core.evaluate.experiments_closed_loop import navigation_experiment
@@ -209,17 +229,27 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
             _log(f'embodiment: {time.perf_counter() - t0:.0f} s')
         if 'pretrain' in exps and cfg.pretrain_runs:
             written.append(_pretrain(cfg, pool, records, timing, exclude, facts))
-    facts['wall_s'] = time.perf_counter() - t_start
-    # experiments may run as separate invocations into one folder: merge, do not overwrite
-    summary_path = out / 'summary.json'
+    return written
+
+
+def _merge_summary(summary_path: Path, cfg: EvalConfig, facts: dict) -> dict:
+    """Write ``facts`` into ``summary.json``; returns the wall time (s) of each invocation.
+
+    Experiments may run as separate invocations into one folder: merge, do not overwrite.
+    """
     merged = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     walls = merged.get('wall_s_by_run', {})
     walls[','.join(cfg.experiments)] = facts.pop('wall_s')
     merged.update(facts)
     merged['wall_s_by_run'] = walls
     summary_path.write_text(json.dumps(merged, indent=2, default=_jsonable) + '\n')
+    return walls
+
+
+def _write_readme(out: Path, walls: dict) -> Path:
+    """``README.md``: links to every table in ``out`` and the wall times."""
     tables = sorted(p.name for p in out.glob('*.md') if p.name != 'README.md')
-    readme = write_markdown(
+    return write_markdown(
         out / 'README.md',
         'ea_nav evaluation reports',
         [
@@ -230,8 +260,6 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
             + '.',
         ],
     )
-    written.append(readme)
-    return written
 
 
 def _jsonable(x):

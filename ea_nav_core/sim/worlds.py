@@ -383,31 +383,8 @@ def _crossing(rng, seed: int, kind: str) -> World:
     boxes = [
         _wall(0.0, -half, 0.0, lo, rgba=wall_rgba),
         _wall(0.0, hi, 0.0, detour_lo, rgba=wall_rgba),
+        *_crossing_obstacle(rng, kind, centre, opening),
     ]
-    t = WALL_THICKNESS_M / 2.0
-    if kind == 'overhang':
-        bottom = rng.uniform(0.26, 0.32)
-        thick = 0.1
-        boxes.append(
-            Box(
-                (0.0, centre, bottom + thick / 2),
-                (t, opening / 2 + 0.05, thick / 2),
-                0.0,
-                _BAR_RGBA,
-                PATTERNS['stripes'],
-            )
-        )
-    elif kind == 'curb':
-        height = rng.uniform(0.06, 0.12)
-        boxes.append(
-            Box(
-                (0.0, centre, height / 2),
-                (0.15, opening / 2, height / 2),
-                0.0,
-                _LOW_RGBA,
-                PATTERNS['stripes'],
-            )
-        )
     route = {'gap': 'narrow', 'overhang': 'under', 'curb': 'over'}[kind]
     routes = {
         route: _rect(-0.6, 0.6, lo - 0.05, hi + 0.05),
@@ -417,7 +394,58 @@ def _crossing(rng, seed: int, kind: str) -> World:
     gy = rng.uniform(-0.5, 0.5) + centre
     sx, gx = -rng.uniform(2.5, 3.2), rng.uniform(2.5, 3.2)
     boxes += _arena(half, half)
-    # two distractors in the far corners, away from both routes
+    boxes += _corner_distractors(rng)
+    mirror = rng.random() < 0.5
+    if mirror:  # detour at the -y end instead
+        boxes = [_mirrored_y(b) for b in boxes]
+        routes = {k: v * np.array([1.0, -1.0]) for k, v in routes.items()}
+        sy, gy = -sy, -gy
+    yaw = rng.uniform(-math.pi, math.pi)
+    boxes, routes, start, goal = _rotated_layout(yaw, boxes, routes, (sx, sy), (gx, gy))
+    heading = wrap_angle(yaw + rng.uniform(-0.5, 0.5))
+    return World(
+        kind,
+        seed,
+        tuple(boxes),
+        (start[0], start[1], heading),
+        (goal[0], goal[1]),
+        _bounds_of(boxes),
+        routes,
+    )
+
+
+def _crossing_obstacle(rng, kind: str, centre: float, opening: float) -> list[Box]:
+    """What stands in the opening: a bar to pass under (overhang), a curb (curb), or nothing."""
+    t = WALL_THICKNESS_M / 2.0
+    if kind == 'overhang':
+        bottom = rng.uniform(0.26, 0.32)
+        thick = 0.1
+        return [
+            Box(
+                (0.0, centre, bottom + thick / 2),
+                (t, opening / 2 + 0.05, thick / 2),
+                0.0,
+                _BAR_RGBA,
+                PATTERNS['stripes'],
+            )
+        ]
+    if kind == 'curb':
+        height = rng.uniform(0.06, 0.12)
+        return [
+            Box(
+                (0.0, centre, height / 2),
+                (0.15, opening / 2, height / 2),
+                0.0,
+                _LOW_RGBA,
+                PATTERNS['stripes'],
+            )
+        ]
+    return []
+
+
+def _corner_distractors(rng) -> list[Box]:
+    """Two boxes in the far corners of the canonical crossing layout, away from both routes."""
+    boxes = []
     for cx, cy in ((-3.4, -3.6), (3.4, -3.6)):
         h = rng.uniform(0.5, 1.0)
         boxes.append(
@@ -429,33 +457,29 @@ def _crossing(rng, seed: int, kind: str) -> World:
                 int(rng.integers(3)),
             )
         )
-    mirror = rng.random() < 0.5
-    if mirror:  # detour at the -y end instead
-        boxes = [
-            Box((b.centre[0], -b.centre[1], b.centre[2]), b.half_size, -b.yaw, b.rgba, b.pattern)
-            for b in boxes
-        ]
-        routes = {k: v * np.array([1.0, -1.0]) for k, v in routes.items()}
-        sy, gy = -sy, -gy
-    yaw = rng.uniform(-math.pi, math.pi)
+    return boxes
+
+
+def _mirrored_y(box: Box) -> Box:
+    """The box mirrored in the x axis (y -> -y)."""
+    x, y, z = box.centre
+    return Box((x, -y, z), box.half_size, -box.yaw, box.rgba, box.pattern)
+
+
+def _rotated_layout(yaw: float, boxes: list[Box], routes: dict, start_xy, goal_xy):
+    """Boxes, route polygons, start and goal rotated by ``yaw`` about the world origin."""
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -s], [s, c]])
     boxes = [b.transformed(yaw) for b in boxes]
     routes = {k: v @ rot.T for k, v in routes.items()}
-    start = rot @ np.array([sx, sy])
-    goal = rot @ np.array([gx, gy])
+    return boxes, routes, rot @ np.array(start_xy), rot @ np.array(goal_xy)
+
+
+def _bounds_of(boxes: list[Box]) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) of the boxes' floor-plan corners."""
     corners = np.concatenate([b.corners_xy() for b in boxes])
     bounds = (corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max())
-    heading = wrap_angle(yaw + rng.uniform(-0.5, 0.5))
-    return World(
-        kind,
-        seed,
-        tuple(boxes),
-        (start[0], start[1], heading),
-        (goal[0], goal[1]),
-        tuple(float(v) for v in bounds),
-        routes,
-    )
+    return tuple(float(v) for v in bounds)
 
 
 _BUILDERS = {

@@ -145,8 +145,6 @@ def train(cfg: TrainConfig, ctx: DistContext | None = None) -> dict:
 
 
 def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
-    from ea_nav_core.model.checkpoint import save_checkpoint
-
     torch.manual_seed(cfg.seed)  # identical initial weights on every rank
     model, model_cfg = build_model(cfg)
     if cfg.stage == 'finetune' and cfg.freeze_encoders:
@@ -166,13 +164,7 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
     if cfg.resume and state_path.exists():
         start = _check_resume(state_path, cfg)
         load_train_state(state_path, model, optimizer)
-    module = model
-    if ctx.enabled:
-        module = torch.nn.parallel.DistributedDataParallel(
-            model,
-            device_ids=[ctx.device.index] if ctx.device.type == 'cuda' else None,
-            find_unused_parameters=True,
-        )  # stage 1 leaves the perception/correction heads idle
+    module = _distributed(model, ctx)
 
     log = MetricsLog(out, resume_step=start if cfg.resume else None) if ctx.is_main else None
     end = cfg.steps if not cfg.stop_after else min(cfg.steps, cfg.stop_after)
@@ -181,25 +173,11 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.steps, initial=start, desc=f'ea-nav {cfg.stage}', unit='step')
-    with_labels = cfg.stage == 'finetune'
     t0 = time.perf_counter()
     model.train()
     logs_acc: dict[str, list[float]] = {}
     for step in range(start, end):
-        lr = cosine_lr(step, cfg.steps, cfg.lr_max, cfg.lr_min, cfg.warmup_steps)
-        set_lr(optimizer, lr)
-        batch = data.batch(step, local_bs, cfg.seed, ctx.rank, with_labels=with_labels)
-        batch = {k: v.to(ctx.device) for k, v in batch.items()}
-        torch.manual_seed(
-            int(np.random.default_rng([cfg.seed, step, ctx.rank, 7]).integers(2**31))
-        )  # dropout etc.: a function of (seed, step, rank), so resume is exact
-        loss, logs = module(batch, stage=cfg.stage)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if cfg.grad_clip > 0:
-            gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
-            logs = {**logs, 'grad_norm': gnorm}
-        optimizer.step()
+        lr, loss, logs = _train_step(cfg, ctx, module, model, optimizer, data, step, local_bs)
         logs_acc.setdefault('loss', []).append(float(loss.detach()))
         for k, v in logs.items():
             logs_acc.setdefault(k, []).append(float(v.detach() if torch.is_tensor(v) else v))
@@ -231,20 +209,58 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
     if ctx.is_main:
         if log is not None:
             log.close()
-        if end == cfg.steps:
-            meta = {
-                'train_stage': cfg.stage,
-                'train_steps': str(cfg.steps),
-                'train_seed': str(cfg.seed),
-                'train_augment': str(cfg.augment),
-                'train_data': json.dumps(cfg.data + cfg.bags),
-                'frame_interval_s': str(model_cfg.frame_interval_s),
-                'horizon_dt_s': str(model_cfg.horizon_dt_s),
-            }
-            save_checkpoint(model, out / 'model.safetensors', meta)
-        (out / 'train_config.json').write_text(json.dumps(cfg.to_dict(), indent=2) + '\n')
-        (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+        _write_outputs(cfg, out, model, model_cfg, end, summary)
     return summary
+
+
+def _distributed(model, ctx: DistContext):
+    """``model`` wrapped for DDP when ``ctx`` is distributed, else ``model`` itself."""
+    if not ctx.enabled:
+        return model
+    return torch.nn.parallel.DistributedDataParallel(
+        model,
+        device_ids=[ctx.device.index] if ctx.device.type == 'cuda' else None,
+        find_unused_parameters=True,
+    )  # stage 1 leaves the perception/correction heads idle
+
+
+def _train_step(cfg: TrainConfig, ctx: DistContext, module, model, optimizer, data, step, bs):
+    """One optimiser step at ``step``: returns (learning rate, loss, the model's logs)."""
+    lr = cosine_lr(step, cfg.steps, cfg.lr_max, cfg.lr_min, cfg.warmup_steps)
+    set_lr(optimizer, lr)
+    batch = data.batch(step, bs, cfg.seed, ctx.rank, with_labels=cfg.stage == 'finetune')
+    batch = {k: v.to(ctx.device) for k, v in batch.items()}
+    torch.manual_seed(
+        int(np.random.default_rng([cfg.seed, step, ctx.rank, 7]).integers(2**31))
+    )  # dropout etc.: a function of (seed, step, rank), so resume is exact
+    loss, logs = module(batch, stage=cfg.stage)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if cfg.grad_clip > 0:
+        gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        logs = {**logs, 'grad_norm': gnorm}
+    optimizer.step()
+    return lr, loss, logs
+
+
+def _write_outputs(cfg: TrainConfig, out: Path, model, model_cfg, end: int, summary: dict):
+    """Rank 0's files: the deployable checkpoint (once all steps are done), the config and
+    the summary."""
+    from ea_nav_core.model.checkpoint import save_checkpoint
+
+    if end == cfg.steps:
+        meta = {
+            'train_stage': cfg.stage,
+            'train_steps': str(cfg.steps),
+            'train_seed': str(cfg.seed),
+            'train_augment': str(cfg.augment),
+            'train_data': json.dumps(cfg.data + cfg.bags),
+            'frame_interval_s': str(model_cfg.frame_interval_s),
+            'horizon_dt_s': str(model_cfg.horizon_dt_s),
+        }
+        save_checkpoint(model, out / 'model.safetensors', meta)
+    (out / 'train_config.json').write_text(json.dumps(cfg.to_dict(), indent=2) + '\n')
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
 
 
 def _config_dict(model_cfg) -> dict:
