@@ -8,6 +8,7 @@ self-describing.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
@@ -19,6 +20,71 @@ __all__ = ['EANavConfig', 'NUM_CORRECTION_BINS', 'RGB_ENCODERS', 'DEPTH_ENCODERS
 NUM_CORRECTION_BINS = 19  # -45..45 deg every 5 deg (ea_nav_core.correction.BINS_DEG)
 RGB_ENCODERS = ('dinov3_vits16', 'tiny_conv')
 DEPTH_ENCODERS = ('convnext_tiny', 'tiny_conv')
+
+
+def _need(cfg, cond: bool, field: str, msg: str) -> None:
+    if not cond:
+        raise ValueError(f'EANavConfig.{field}: {msg}, got {getattr(cfg, field)!r}')
+
+
+# (field names, test, message) checked by EANavConfig.__post_init__
+_NUMBER_RULES = (
+    (
+        (
+            'image_size',
+            'history',
+            'horizon',
+            'width',
+            'heads',
+            'encoder_layers',
+            'spatial_layers',
+            'correction_layers',
+            'rgb_grid',
+            'depth_grid',
+            'tiny_encoder_channels',
+            'num_bins',
+        ),
+        lambda v: isinstance(v, int) and not isinstance(v, bool) and v > 0,
+        'must be a positive integer',
+    ),
+    (
+        (
+            'frame_interval_s',
+            'horizon_dt_s',
+            'max_depth_m',
+            'goal_scale_m',
+            'linear_speed_scale_mps',
+            'angular_speed_scale_radps',
+            'traj_scale_m',
+            'distance_scale_m',
+            'max_distance_m',
+            'mlp_ratio',
+            'distance_huber_beta_m',
+            'distance_near_scale_m',
+        ),
+        lambda v: isinstance(v, (int, float)) and math.isfinite(v) and v > 0,
+        'must be a finite number > 0',
+    ),
+    (
+        (
+            'action_loss_weight',
+            'distance_loss_weight',
+            'correction_loss_weight',
+            'distance_near_gain',
+            'dropout',
+            'risk_threshold_m',
+        ),
+        lambda v: isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
+        'must be a finite number >= 0',
+    ),
+)
+_VECTORS = (
+    ('action_dim_weights', 3),
+    ('rgb_mean', 3),
+    ('rgb_std', 3),
+    ('embodiment_mean', 4),
+    ('embodiment_scale', 4),
+)
 
 
 @dataclass(frozen=True)
@@ -91,63 +157,35 @@ class EANavConfig:
     distance_near_scale_m: float = 0.5
 
     def __post_init__(self) -> None:
-        def need(cond: bool, field: str, msg: str) -> None:
-            if not cond:
-                raise ValueError(f'EANavConfig.{field}: {msg}, got {getattr(self, field)!r}')
+        for names, ok, msg in _NUMBER_RULES:
+            for name in names:
+                _need(self, ok(getattr(self, name)), name, msg)
+        _need(self, self.dropout < 1.0, 'dropout', 'must be below 1')
+        self._check_encoders()
+        for name, n in _VECTORS:
+            value = tuple(float(v) for v in getattr(self, name))
+            _need(
+                self,
+                len(value) == n and all(math.isfinite(v) for v in value),
+                name,
+                f'must hold {n} finite numbers',
+            )
+            object.__setattr__(self, name, value)
+        _need(self, all(v > 0 for v in self.rgb_std), 'rgb_std', 'must be > 0')
+        _need(self, all(v > 0 for v in self.embodiment_scale), 'embodiment_scale', 'must be > 0')
+        weights_ok = all(v >= 0 for v in self.action_dim_weights)
+        _need(self, weights_ok, 'action_dim_weights', 'must be >= 0')
+        for name in ('rgb_weights_path', 'depth_weights_path'):
+            value = getattr(self, name)
+            _need(
+                self,
+                value is None or (isinstance(value, str) and value.endswith('.safetensors')),
+                name,
+                'must be None or a local .safetensors path (pickles are never loaded)',
+            )
 
-        for name in (
-            'image_size',
-            'history',
-            'horizon',
-            'width',
-            'heads',
-            'encoder_layers',
-            'spatial_layers',
-            'correction_layers',
-            'rgb_grid',
-            'depth_grid',
-            'tiny_encoder_channels',
-            'num_bins',
-        ):
-            value = getattr(self, name)
-            need(
-                isinstance(value, int) and not isinstance(value, bool) and value > 0,
-                name,
-                'must be a positive integer',
-            )
-        for name in (
-            'frame_interval_s',
-            'horizon_dt_s',
-            'max_depth_m',
-            'goal_scale_m',
-            'linear_speed_scale_mps',
-            'angular_speed_scale_radps',
-            'traj_scale_m',
-            'distance_scale_m',
-            'max_distance_m',
-            'mlp_ratio',
-            'distance_huber_beta_m',
-        ):
-            value = getattr(self, name)
-            need(
-                isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
-                name,
-                'must be a finite number > 0',
-            )
-        for name in (
-            'action_loss_weight',
-            'distance_loss_weight',
-            'correction_loss_weight',
-            'dropout',
-            'risk_threshold_m',
-        ):
-            value = getattr(self, name)
-            need(
-                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
-                name,
-                'must be a finite number >= 0',
-            )
-        need(self.dropout < 1.0, 'dropout', 'must be below 1')
+    def _check_encoders(self) -> None:
+        need = functools.partial(_need, self)
         need(self.rgb_encoder in RGB_ENCODERS, 'rgb_encoder', f'choose one of {RGB_ENCODERS}')
         need(
             self.depth_encoder in DEPTH_ENCODERS,
@@ -174,32 +212,6 @@ class EANavConfig:
                 self.image_size % 8 == 0,
                 'image_size',
                 'must be a multiple of 8 for the tiny conv encoders',
-            )
-        for name, n in (
-            ('action_dim_weights', 3),
-            ('rgb_mean', 3),
-            ('rgb_std', 3),
-            ('embodiment_mean', 4),
-            ('embodiment_scale', 4),
-        ):
-            value = tuple(float(v) for v in getattr(self, name))
-            need(
-                len(value) == n and all(math.isfinite(v) for v in value),
-                name,
-                f'must hold {n} finite numbers',
-            )
-            object.__setattr__(self, name, value)
-        need(all(v > 0 for v in self.rgb_std), 'rgb_std', 'must be > 0')
-        need(all(v > 0 for v in self.embodiment_scale), 'embodiment_scale', 'must be > 0')
-        need(all(v >= 0 for v in self.action_dim_weights), 'action_dim_weights', 'must be >= 0')
-        need(self.distance_near_gain >= 0, 'distance_near_gain', 'must be >= 0')
-        need(self.distance_near_scale_m > 0, 'distance_near_scale_m', 'must be > 0')
-        for name in ('rgb_weights_path', 'depth_weights_path'):
-            value = getattr(self, name)
-            need(
-                value is None or (isinstance(value, str) and value.endswith('.safetensors')),
-                name,
-                'must be None or a local .safetensors path (pickles are never loaded)',
             )
 
     # --- derived sizes -------------------------------------------------------------------------
