@@ -252,17 +252,8 @@ def stream_bag_record(
 
     A second call with the same bag and settings reuses the cache (``<cache_dir>/<key>/``).
     """
-    from msg_adapters import (
-        camera_info_to_intrinsics,
-        image_to_depth,
-        image_to_rgb,
-        odometry_to_pose2d,
-    )
-    from msg_adapters.bags import open_bag
-    from msg_adapters.transforms import tf_message_transforms
-
     body, preset_h, preset_p = parse_embodiment_spec(source.embodiment)
-    mount = parse_mount(source.mount)
+    mount = parse_mount(source.mount)  # a bad flag fails before the bag is read
     out_dir = Path(cache_dir) / _cache_key(source, image_size, dt_s)
     if (out_dir / 'record.json').is_file():
         return _load_cached(out_dir, source)
@@ -270,11 +261,46 @@ def stream_bag_record(
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     s = image_size
-    rgb_out = _Appender(work / 'rgb_src.u8', np.uint8, (s, s, 3))
-    depth_out = _Appender(work / 'depth_src.f2', np.float16, (s, s))
-    rgb_t, depth_t, odom_t, odom = [], [], [], []
-    K = info_size = rgb_size = camera_frame = None
-    transforms = []
+    got = _read_bag(source, work, s, progress)
+    K, info_size = _intrinsics(source, got)
+    cam_h, cam_p, cam_f = _camera_mount(source, got, mount, preset_h, preset_p)
+    record = _resample(
+        source, work, got.rgb.array(), got.depth.array(),
+        (got.rgb_t, got.depth_t, got.odom_t, got.odom),
+        (K, info_size, s), (body, cam_h, cam_p, cam_f), dt_s, max_frame_age_s,
+    )  # fmt: skip
+    for name in ('rgb_src.u8', 'depth_src.f2'):
+        (work / name).unlink()
+    shutil.rmtree(out_dir, ignore_errors=True)
+    work.rename(out_dir)
+    return _load_cached(out_dir, source) if record is not None else record
+
+
+@dataclass
+class _Gathered:
+    """What one pass over a bag keeps: resized frames on disk, stamps, poses, camera facts."""
+
+    rgb: _Appender
+    depth: _Appender
+    rgb_t: list = field(default_factory=list)
+    depth_t: list = field(default_factory=list)
+    odom_t: list = field(default_factory=list)
+    odom: list = field(default_factory=list)
+    K: np.ndarray | None = None
+    info_size: tuple | None = None
+    rgb_size: tuple | None = None
+    camera_frame: str | None = None
+    transforms: list = field(default_factory=list)
+
+
+def _read_bag(source: BagSource, work: Path, s: int, progress: bool) -> _Gathered:
+    """One pass over the bag's used topics; frames resized to s x s as they arrive."""
+    from msg_adapters.bags import open_bag
+
+    got = _Gathered(
+        _Appender(work / 'rgb_src.u8', np.uint8, (s, s, 3)),
+        _Appender(work / 'depth_src.f2', np.float16, (s, s)),
+    )
     with open_bag(source.path) as bag:
         roles, problems = _roles(dict(bag.topics), source)
         if problems:
@@ -287,55 +313,67 @@ def stream_bag_record(
 
             bar = tqdm(total=total, desc=f'reading {Path(source.path).name}', unit='msg')
         for topic, log_ns, msg in bag.messages(list(kind_of)):
-            role = kind_of[topic]
+            _keep(got, kind_of[topic], msg, log_ns, s)
             if bar is not None:
                 bar.update(1)
-            if role in ('rgb', 'rgb_compressed'):
-                image = image_to_rgb(msg)
-                if rgb_size is None:
-                    rgb_size = (image.shape[1], image.shape[0])
-                    camera_frame = str(msg.header.frame_id).lstrip('/')
-                rgb_t.append(_stamp_ns(msg, log_ns))
-                rgb_out.add(cv2.resize(image, (s, s), interpolation=cv2.INTER_AREA))
-            elif role == 'depth':
-                depth = image_to_depth(msg)
-                depth_t.append(_stamp_ns(msg, log_ns))
-                depth_out.add(cv2.resize(depth, (s, s), interpolation=cv2.INTER_NEAREST))
-            elif role == 'info' and K is None:
-                K = camera_info_to_intrinsics(msg)
-                info_size = (int(msg.width), int(msg.height))
-            elif role == 'odom':
-                odom_t.append(_stamp_ns(msg, log_ns))
-                odom.append(odometry_to_pose2d(msg))
-            elif role == 'tf_static':
-                transforms += tf_message_transforms(msg)
         if bar is not None:
             bar.close()
-    if K is None:
-        if source.intrinsics is None or rgb_size is None:
-            raise ValueError(f'bag {source.path}: intrinsics unknown (no camera info)')
-        fx, fy, cx, cy = source.intrinsics
-        K, info_size = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), rgb_size
+    return got
+
+
+def _keep(got: _Gathered, role: str, msg, log_ns: int, s: int) -> None:
+    from msg_adapters import (
+        camera_info_to_intrinsics,
+        image_to_depth,
+        image_to_rgb,
+        odometry_to_pose2d,
+    )
+    from msg_adapters.transforms import tf_message_transforms
+
+    if role in ('rgb', 'rgb_compressed'):
+        image = image_to_rgb(msg)
+        if got.rgb_size is None:
+            got.rgb_size = (image.shape[1], image.shape[0])
+            got.camera_frame = str(msg.header.frame_id).lstrip('/')
+        got.rgb_t.append(_stamp_ns(msg, log_ns))
+        got.rgb.add(cv2.resize(image, (s, s), interpolation=cv2.INTER_AREA))
+    elif role == 'depth':
+        depth = image_to_depth(msg)
+        got.depth_t.append(_stamp_ns(msg, log_ns))
+        got.depth.add(cv2.resize(depth, (s, s), interpolation=cv2.INTER_NEAREST))
+    elif role == 'info' and got.K is None:
+        got.K = camera_info_to_intrinsics(msg)
+        got.info_size = (int(msg.width), int(msg.height))
+    elif role == 'odom':
+        got.odom_t.append(_stamp_ns(msg, log_ns))
+        got.odom.append(odometry_to_pose2d(msg))
+    elif role == 'tf_static':
+        got.transforms += tf_message_transforms(msg)
+
+
+def _intrinsics(source: BagSource, got: _Gathered):
+    """(K, (width, height)) from the camera info, else from ``source.intrinsics``."""
+    if got.K is not None:
+        return got.K, got.info_size
+    if source.intrinsics is None or got.rgb_size is None:
+        raise ValueError(f'bag {source.path}: intrinsics unknown (no camera info)')
+    fx, fy, cx, cy = source.intrinsics
+    return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), got.rgb_size
+
+
+def _camera_mount(source: BagSource, got: _Gathered, mount, preset_h, preset_p):
+    """(height m, pitch deg, forward m): the flag (``parse_mount``), else /tf_static, else the
+    robot preset."""
     if isinstance(mount, tuple):
-        cam_h, cam_p, cam_f = mount
-    elif transforms and camera_frame:
-        cam_h, cam_p, cam_f = _mount_from_tf(transforms, camera_frame)
-    elif preset_h is not None:
-        cam_h, cam_p, cam_f = preset_h, preset_p, 0.0
-    else:
-        raise ValueError(
-            f'bag {source.path}: no camera mount: /tf_static has no transform to '
-            f'{camera_frame!r}; give the mount as H,PITCH_DEG[,FORWARD]'
-        )
-    record = _resample(
-        source, work, rgb_out.array(), depth_out.array(), (rgb_t, depth_t, odom_t, odom),
-        (K, info_size, s), (body, cam_h, cam_p, cam_f), dt_s, max_frame_age_s,
-    )  # fmt: skip
-    for name in ('rgb_src.u8', 'depth_src.f2'):
-        (work / name).unlink()
-    shutil.rmtree(out_dir, ignore_errors=True)
-    work.rename(out_dir)
-    return _load_cached(out_dir, source) if record is not None else record
+        return mount
+    if got.transforms and got.camera_frame:
+        return _mount_from_tf(got.transforms, got.camera_frame)
+    if preset_h is not None:
+        return preset_h, preset_p, 0.0
+    raise ValueError(
+        f'bag {source.path}: no camera mount: /tf_static has no transform to '
+        f'{got.camera_frame!r}; give the mount as H,PITCH_DEG[,FORWARD]'
+    )
 
 
 def _stamp_ns(msg, fallback: int) -> int:
