@@ -266,7 +266,7 @@ def _drive(
     return first_ns, last_ns
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='python -m ea_nav_ros.recorder',
         description='Record an expert-driven simulator episode as a rosbag2 MCAP directory.',
@@ -310,30 +310,39 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         '--no-tf', action='store_true', help='leave out /tf and /tf_static (publish_tf off)'
     )
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _rig_config(args) -> RigConfig:
+    """The recording's RigConfig from the command line (ValueError names the bad flag)."""
     camera_rate, odom_rate = RECORDING_RATES.get(args.robot, (15, 30))
+    body = None
+    if args.embodiment:
+        try:
+            body = tuple(float(v) for v in args.embodiment.split(','))
+        except ValueError:
+            body = ()
+        if len(body) != 4:
+            raise ValueError(f'--embodiment {args.embodiment!r} is not L,W,H,P_max metres')
+    return RigConfig(
+        world=args.world,
+        seed=args.seed,
+        robot=args.robot,
+        body_scale=args.body_scale,
+        embodiment=body,
+        hfov_deg=args.hfov,
+        image_width=args.width,
+        image_height=args.height,
+        camera_rate_hz=args.camera_rate or camera_rate,
+        odom_rate_hz=args.odom_rate or odom_rate,
+        depth_noise_per_m=args.depth_noise,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     try:
-        body = None
-        if args.embodiment:
-            try:
-                body = tuple(float(v) for v in args.embodiment.split(','))
-            except ValueError:
-                body = ()
-            if len(body) != 4:
-                raise ValueError(f'--embodiment {args.embodiment!r} is not L,W,H,P_max metres')
-        config = RigConfig(
-            world=args.world,
-            seed=args.seed,
-            robot=args.robot,
-            body_scale=args.body_scale,
-            embodiment=body,
-            hfov_deg=args.hfov,
-            image_width=args.width,
-            image_height=args.height,
-            camera_rate_hz=args.camera_rate or camera_rate,
-            odom_rate_hz=args.odom_rate or odom_rate,
-            depth_noise_per_m=args.depth_noise,
-        )
+        config = _rig_config(args)
         rec = record_episode(
             args.out,
             config,
