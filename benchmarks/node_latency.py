@@ -1,8 +1,12 @@
 """Benchmark: the ea_nav node's latency, CPU share, overhead over Policy.step, memory growth.
 
     python benchmarks/node_latency.py [--seconds 15] [--ticks 10000] [--rate-hz 10]
+    python benchmarks/node_latency.py --preset paper --inference fast --threads 2 --ticks 300
 
 Prints figures; asserts nothing (numbers depend on the machine, named in the output).
+``--preset paper`` writes a random-initialised paper-preset checkpoint to a temporary folder
+(latency does not depend on the weights) and runs the node on it with ``inference:=...``;
+the 64 x 64 frames are resized to 224 x 224 by the policy as any camera's are.
 
 Part 1, over Fast DDS: the node runs as its own process (the ``ea_nav_node`` console script,
 shipped tiny checkpoint, torch on one thread); this process plays a robot driver publishing
@@ -29,6 +33,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -66,8 +71,24 @@ def _pct(values, q) -> float:
     return float(np.percentile(np.asarray(values, dtype=np.float64), q))
 
 
-def policy_step_alone(n: int = 200) -> float:
-    """Median Policy.step wall time [s] on 64 x 64 frames, one torch thread."""
+def paper_checkpoint(folder: str) -> str:
+    """A random-initialised paper-preset checkpoint in ``folder`` (timing only)."""
+    import torch
+
+    from ea_nav_core.model import EANav, EANavConfig
+    from ea_nav_core.model.checkpoint import save_checkpoint
+
+    torch.manual_seed(0)
+    path = str(Path(folder) / 'paper_untrained.safetensors')
+    save_checkpoint(EANav(EANavConfig.preset('paper')), path, {'trained': 'false'})
+    return path
+
+
+def policy_step_alone(
+    n: int = 200, checkpoint: str | None = None, inference: str = 'reference', threads: int = 1
+) -> float:
+    """Median Policy.step wall time [s] on 64 x 64 frames, ``threads`` torch threads; on the
+    fast path each frame is submitted and encoded off the tick first (not timed)."""
     import torch
     from test_node_support import scene
 
@@ -75,12 +96,14 @@ def policy_step_alone(n: int = 200) -> float:
     from ea_nav_core.embodiment import Embodiment
     from ea_nav_core.policy import Policy
 
-    torch.set_num_threads(1)
-    policy = Policy.load(default_checkpoint_path())
+    torch.set_num_threads(threads)
+    policy = Policy.load(checkpoint or default_checkpoint_path(), inference=inference)
     rgb, depth = scene()
     body = Embodiment.preset('turtlebot3_burger')
     times = []
     for i in range(n):
+        if policy.submit_frame(rgb, i / 30.0):
+            policy.wait_prefetched()
         t0 = time.perf_counter()
         policy.step(
             rgb,
@@ -92,10 +115,13 @@ def policy_step_alone(n: int = 200) -> float:
             max_angular_speed=2.84,
         )
         times.append(time.perf_counter() - t0)
-    return float(np.median(times[20:]))
+    policy.close()
+    return float(np.median(times[min(20, n // 3) :]))
 
 
-def over_dds(seconds: float, rate_hz: float, domain: int) -> dict:
+def over_dds(
+    seconds: float, rate_hz: float, domain: int, node_args: list[str], threads: int = 1
+) -> dict:
     from rclpy.parameter_client import AsyncParameterClient
     from test_node_support import RobotDriver, ros_session
 
@@ -103,12 +129,12 @@ def over_dds(seconds: float, rate_hz: float, domain: int) -> dict:
         os.environ,
         ROS_DOMAIN_ID=str(domain),
         ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-        OMP_NUM_THREADS='1',
+        OMP_NUM_THREADS=str(threads),
         PYTHONUNBUFFERED='1',
     )
     exe = Path(sys.executable).with_name('ea_nav_node')
     proc = subprocess.Popen(
-        [str(exe), '--ros-args', '-p', f'control_rate_hz:={rate_hz}'],
+        [str(exe), '--ros-args', '-p', f'control_rate_hz:={rate_hz}', *node_args],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -175,22 +201,26 @@ def over_dds(seconds: float, rate_hz: float, domain: int) -> dict:
     }
 
 
-def memory_ticks(total: int, checkpoint_at: int) -> tuple[float, float, float, float]:
+def memory_ticks(
+    total: int, checkpoint_at: int, overrides: dict, threads: int = 1
+) -> tuple[float, float, float, float]:
     """RSS [MiB] after ``checkpoint_at`` and after ``total`` ticks, the seconds taken, and the
     median ratio of the node's tick time to the Policy.step inside it (no DDS, no
     concurrent callbacks)."""
     import rclpy
     import torch
     from rclpy.context import Context
+    from rclpy.parameter import Parameter
     from test_node_support import scene
 
     from ea_nav_ros.node import EANavNode
     from msg_adapters import depth_to_image, odometry, rgb_to_image
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(threads)
     context = Context()
     rclpy.init(context=context, domain_id=99)
-    node = EANavNode(context=context)
+    params = [Parameter(name, value=value) for name, value in overrides.items()]
+    node = EANavNode(context=context, parameter_overrides=params)
     node._on_goal_pose(_goal_msg())
     rgb, depth = scene()
     rss_checkpoint = float('nan')
@@ -202,6 +232,7 @@ def memory_ticks(total: int, checkpoint_at: int) -> tuple[float, float, float, f
             node._on_rgb(rgb_to_image(rgb, stamp, 'camera'))
             node._on_depth(depth_to_image(depth, stamp, 'camera'))
             node._on_odometry(odometry(0.0, 0.0, 0.0, 0.0, 0.0, stamp))
+            node.wait_decoded()  # images are decoded on the node's decoder thread
             t_tick = time.perf_counter()
             node._on_control_tick()
             tick_s = time.perf_counter() - t_tick
@@ -232,15 +263,32 @@ def main() -> int:
     parser.add_argument('--rate-hz', type=float, default=10.0, help='node control_rate_hz')
     parser.add_argument('--ticks', type=int, default=10_000, help='ticks for the memory part')
     parser.add_argument('--domain', type=int, default=48)
+    parser.add_argument('--preset', choices=('tiny', 'paper'), default='tiny')
+    parser.add_argument('--inference', choices=('reference', 'fast'), default='reference')
+    parser.add_argument('--threads', type=int, default=1, help='torch threads of the node')
     args = parser.parse_args()
-    print(f'machine: {_cpu_name()}, {os.cpu_count()} cores, Python {platform.python_version()}')
-    print('preset: tiny (shipped checkpoint), 64x64 RGB-D at 30 Hz, torch 1 thread')
-    print(f'load average before: {os.getloadavg()[0]:.2f} (other work skews every figure)')
+    with tempfile.TemporaryDirectory() as folder:
+        return run(args, paper_checkpoint(folder) if args.preset == 'paper' else None)
 
-    step_alone = policy_step_alone()
+
+def run(args, checkpoint: str | None) -> int:
+    print(f'machine: {_cpu_name()}, {os.cpu_count()} cores, Python {platform.python_version()}')
+    source = 'shipped checkpoint' if checkpoint is None else 'random-initialised'
+    print(
+        f'preset: {args.preset} ({source}), inference {args.inference}, 64x64 RGB-D at 30 Hz, '
+        f'torch {args.threads} thread(s)'
+    )
+    print(f'load average before: {os.getloadavg()[0]:.2f} (other work skews every figure)')
+    overrides = {'inference': args.inference}
+    if checkpoint is not None:
+        overrides['checkpoint'] = checkpoint
+    node_args = [a for k, v in overrides.items() for a in ('-p', f'{k}:={v}')]
+
+    n_alone = 200 if args.preset == 'tiny' else 30
+    step_alone = policy_step_alone(n_alone, checkpoint, args.inference, args.threads)
     print(f'Policy.step alone: median {step_alone * 1e3:.2f} ms')
 
-    r = over_dds(args.seconds, args.rate_hz, args.domain)
+    r = over_dds(args.seconds, args.rate_hz, args.domain, node_args, args.threads)
     per_tick_cpu = r['cpu_s'] / max(r['ticks'], 1)
     print(f'over DDS, control {args.rate_hz:g} Hz, {r["ticks"]} ticks in {r["wall_s"]:.1f} s:')
     print(
@@ -264,8 +312,10 @@ def main() -> int:
         f'  overhead ratio node CPU per tick / Policy.step alone: {per_tick_cpu / step_alone:.2f}x'
     )
 
-    checkpoint = min(1000, args.ticks)
-    rss_1k, rss_end, took, ratio_alone = memory_ticks(args.ticks, checkpoint)
+    checkpoint = min(1000, max(1, args.ticks // 3))
+    rss_1k, rss_end, took, ratio_alone = memory_ticks(
+        args.ticks, checkpoint, overrides, args.threads
+    )
     print(
         f'  overhead ratio tick / Policy.step without DDS traffic (node callbacks called in '
         f'turn): {ratio_alone:.2f}x'

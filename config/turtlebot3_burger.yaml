@@ -34,6 +34,8 @@ ea_nav:
     use_correction: true
     # Torch device: cpu, or cuda where available.
     device: cpu
+    # Policy inference path: reference (fp32) or fast (bf16, RGB encoded off the tick).
+    inference: reference
     # An input (RGB, depth, odometry) older than this [s] stops the robot.
     sensor_timeout: 0.5
     # Distance to the goal [m] at which the robot stops and reports the goal reached.

@@ -44,11 +44,16 @@ the next newer frame that is present (at the very start, the current frame fills
 ``Plan.history_full`` is False for such ticks so the caller can decide to hold still. A stamp
 earlier than the previous one (bag loop, simulator reset) clears the history by itself.
 The embodiment is an input of every tick: it can change between ticks without a reload.
+
+Inference paths (``inference=``, ``ea_nav_core.inference``): ``'reference'`` is the above in
+fp32; ``'fast'`` runs bf16 weights and encodes RGB frames off the tick (``submit_frame``), so a tick runs the depth encoder and the transformer heads only.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -58,6 +63,7 @@ import torch
 from .control import DEFAULT_RISK_THRESHOLD_M
 from .correction import BINS_DEG, decode_correction, rotate_trajectory
 from .embodiment import Embodiment
+from .inference import DEFAULT_PREFETCH_INTERVAL_S, INFERENCE_MODES, FramePrefetcher, prepare_model
 from .model import EANav
 from .model.checkpoint import CheckpointError, load_checkpoint, read_metadata
 from .model.kinematics import waypoints_to_actions
@@ -93,6 +99,7 @@ class Plan:
     history_full: bool  # all k history slots held a real frame at the right spacing
     tick_s: float  # wall time of this step, s
     stamp_s: float  # sensor stamp of the frame this plan was made from, s
+    rgb_lag_s: float = 0.0  # fast path: stamp_s minus the stamp of the RGB frame in slot 0, s
 
 
 @dataclass
@@ -100,6 +107,7 @@ class _Frame:
     stamp_s: float
     feats: torch.Tensor | None  # (n_f, C_enc) cached encoding
     image: torch.Tensor | None  # (3, S, S) preprocessed, kept only without the cache
+    prefetched: bool = False  # encoded off the tick by the fast path's thread
 
 
 def resolve_correction_threshold(checkpoint=None, explicit: float | None = None) -> float:
@@ -233,28 +241,49 @@ class Policy:
         device: str | torch.device = 'cpu',
         *,
         cache_frames: bool = True,
-        precision: str = 'fp32',
+        precision: str | None = None,
         correction_threshold: float | None = None,
+        inference: str = 'reference',
+        prefetch_interval_s: float = DEFAULT_PREFETCH_INTERVAL_S,
+        max_rgb_lag_s: float | None = None,
     ) -> None:
         """``cache_frames=False`` re-encodes all k frames every tick (reference / benchmark).
 
-        ``precision='bf16'`` casts the model's weights to bfloat16 in place (the fast CPU path;
-        normalisation and kinematics stay float32). ``correction_threshold``: the tau that
-        ``step(correction_threshold=None)`` uses (``load`` passes the checkpoint's calibrated
-        value); None: ``DEFAULT_CORRECTION_THRESHOLD``.
+        ``precision='bf16'`` casts the model's weights to bfloat16 in place (normalisation and
+        kinematics stay float32); None: 'fp32', or 'bf16' for ``inference='fast'``.
+        ``inference``: 'reference' or 'fast' (module docstring, ``ea_nav_core.inference``; the
+        fast path also casts the model in place). ``prefetch_interval_s`` and
+        ``max_rgb_lag_s`` (None: half of ``frame_interval_s``) tune the fast path's off-tick
+        RGB encoding. ``correction_threshold``: the tau that ``step(correction_threshold=None)``
+        uses (``load`` passes the checkpoint's calibrated value); None:
+        ``DEFAULT_CORRECTION_THRESHOLD``.
         """
         if not isinstance(model, EANav):
             raise TypeError(f'Policy needs an EANav model, got {type(model).__name__}')
+        if inference not in INFERENCE_MODES:
+            raise ValueError(f'inference must be one of {INFERENCE_MODES}, got {inference!r}')
+        if precision is None:
+            precision = 'bf16' if inference == 'fast' else 'fp32'
         if precision not in PRECISIONS:
             raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
+        fast = inference == 'fast'
+        if fast and not cache_frames:
+            raise ValueError("inference='fast' needs cache_frames=True")
         self.device = torch.device(device)
-        self.model = model.to(self.device).eval()
-        if precision == 'bf16':
-            self.model.to(torch.bfloat16)
-            self.model.normaliser.float()
+        self.model = prepare_model(model.to(self.device).eval(), precision)
         self.cfg = model.cfg
         self.precision = precision
+        self.inference = inference
         self.cache_frames = cache_frames
+        lag = 0.5 * self.cfg.frame_interval_s if max_rgb_lag_s is None else max_rgb_lag_s
+        self.max_rgb_lag_s = _check_tau(lag, 'max_rgb_lag_s')
+        interval = _check_tau(prefetch_interval_s, 'prefetch_interval_s')
+        self._lock = threading.Lock()  # guards _frames, _generation, _last_stamp
+        self._generation = 0  # bumped by reset: the thread's results from before are dropped
+        self._last_stamp: float | None = None  # stamp of the last tick
+        self._prefetcher = (
+            FramePrefetcher(self._prefetch_encode, self._newest_stamp, interval) if fast else None
+        )
         self.correction_threshold = (
             DEFAULT_CORRECTION_THRESHOLD
             if correction_threshold is None
@@ -275,11 +304,70 @@ class Policy:
 
     def reset(self) -> None:
         """Forget the frame history and the stop turn's side (new episode, time jump)."""
+        with self._lock:
+            self._reset_locked()
+
+    def _reset_locked(self) -> None:
         self._frames.clear()
         self._stop_side = 0
+        self._generation += 1
+        self._last_stamp = None
+
+    def close(self) -> None:
+        """Stop the fast path's encoding thread (a later ``submit_frame`` does nothing)."""
+        if self._prefetcher is not None:
+            self._prefetcher.close()
+
+    # --- off-tick RGB encoding (inference='fast') -----------------------------------------------
+    def submit_frame(self, rgb, stamp_s: float) -> bool:
+        """Hand a camera frame (h, w, 3) uint8 with its sensor stamp [s] to the fast path's
+        encoding thread; returns at once. False (nothing done) on the reference path."""
+        if self._prefetcher is None:
+            return False
+        stamp_s = float(stamp_s)
+        if not math.isfinite(stamp_s):
+            raise ValueError(f'stamp_s must be finite seconds, got {stamp_s!r}')
+        self._prefetcher.submit(rgb, stamp_s, self._generation)
+        return True
+
+    def wait_prefetched(self, timeout_s: float = 10.0) -> bool:
+        """Block until the encoding thread has nothing left to do (benchmarks, tests)."""
+        return True if self._prefetcher is None else self._prefetcher.idle(timeout_s)
+
+    @property
+    def prefetcher(self) -> FramePrefetcher | None:
+        """The fast path's encoding thread (its counters), None on the reference path."""
+        return self._prefetcher
+
+    def _newest_stamp(self) -> float | None:
+        with self._lock:
+            return self._frames[-1].stamp_s if self._frames else None
+
+    def _prefetch_encode(self, rgb, stamp_s: float, generation: int) -> None:
+        """The encoding thread's work: one frame into the cache, unless a reset came between
+        or the frame is already there."""
+        rgb01 = torch.from_numpy(preprocess_rgb(rgb, self.cfg.image_size)).to(self.device)
+        with torch.inference_mode():
+            feats = self.model.encode_frames(rgb01[None, None])[0, 0]
+        with self._lock:
+            if generation != self._generation:
+                return
+            if any(f.stamp_s == stamp_s for f in self._frames):
+                return
+            self._insert_locked(_Frame(stamp_s, feats, None, prefetched=True))
+
+    def _insert_locked(self, frame: _Frame) -> None:
+        """Fast path: keep ``_frames`` sorted by stamp; drop what no tick can use any more."""
+        bisect.insort(self._frames, frame, key=lambda f: f.stamp_s)
+        dt = self.cfg.frame_interval_s
+        oldest = self._frames[-1].stamp_s - self.cfg.history * dt - self.max_rgb_lag_s
+        self._frames = [f for f in self._frames if f.stamp_s >= oldest]
 
     # --- history -------------------------------------------------------------------------------
-    def _add_frame(self, rgb01: torch.Tensor, stamp_s: float) -> None:
+    def _add_frame(self, rgb01: torch.Tensor, stamp_s: float) -> _Frame:
+        """The frame in slot 0 of this tick (encoded and cached here when needed)."""
+        if self._prefetcher is not None:
+            return self._fast_frame(rgb01, stamp_s)
         if self._frames and stamp_s < self._frames[-1].stamp_s:
             self.reset()  # time went backwards: the cached frames belong to another timeline
         if self._frames and stamp_s == self._frames[-1].stamp_s:
@@ -292,15 +380,43 @@ class Policy:
         dt = self.cfg.frame_interval_s
         oldest = stamp_s - (self.cfg.history - 1) * dt - 0.5 * dt - 1e-9
         self._frames = [f for f in self._frames if f.stamp_s >= oldest]
+        return self._frames[-1]
 
-    def _select_history(self, stamp_s: float) -> tuple[list[_Frame], bool]:
+    def _fast_frame(self, rgb01: torch.Tensor, stamp_s: float) -> _Frame:
+        """Fast path: this stamp's cached encoding (waiting while the thread makes it), else
+        the newest frame the thread encoded less than ``max_rgb_lag_s`` before, else encode."""
+        self._prefetcher.wait_for(stamp_s)
+        with self._lock:
+            if self._last_stamp is not None and stamp_s < self._last_stamp:
+                self._reset_locked()  # time went backwards
+            self._last_stamp = stamp_s
+            for f in reversed(self._frames):
+                if f.stamp_s == stamp_s:
+                    return f
+            recent = [
+                f
+                for f in self._frames
+                if f.prefetched and 0.0 < stamp_s - f.stamp_s < self.max_rgb_lag_s
+            ]
+            if recent:
+                return recent[-1]
+        feats = self.model.encode_frames(rgb01[None, None])[0, 0]
+        frame = _Frame(stamp_s, feats, None)
+        with self._lock:
+            self._insert_locked(frame)
+        return frame
+
+    def _select_history(self, now: _Frame) -> tuple[list[_Frame], bool]:
         """k frames, oldest first, and whether every slot held a frame at the right time."""
         dt = self.cfg.frame_interval_s
-        chosen = [self._frames[-1]]  # slot 0 = now
+        stamp_s = now.stamp_s
+        chosen = [now]  # slot 0 = now
         full = True
+        with self._lock:
+            frames = [f for f in self._frames if f.stamp_s <= stamp_s]
         for i in range(1, self.cfg.history):
             target = stamp_s - i * dt
-            best = min(self._frames, key=lambda f: abs(f.stamp_s - target))
+            best = min(frames, key=lambda f: abs(f.stamp_s - target))
             if abs(best.stamp_s - target) < 0.5 * dt - 1e-6:
                 chosen.append(best)
             else:
@@ -395,8 +511,8 @@ class Policy:
         goal, stamp_s = args.goal, args.stamp_s
         rgb01, depth, goal_t, m = self._tensors(rgb, depth_m, goal, embodiment)
         with torch.inference_mode():
-            self._add_frame(rgb01, stamp_s)
-            frames, full = self._select_history(stamp_s)
+            now = self._add_frame(rgb01, stamp_s)
+            frames, full = self._select_history(now)
             out = self.model.forward_from_cache(
                 self._history_features(frames), self.model.encode_depth(depth[None]), goal_t, m
             )
@@ -439,4 +555,5 @@ class Policy:
             history_full=full,
             tick_s=time.perf_counter() - t0,
             stamp_s=stamp_s,
+            rgb_lag_s=stamp_s - now.stamp_s,
         )

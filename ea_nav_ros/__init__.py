@@ -3,7 +3,10 @@
 Importing this package does not import rclpy; its modules do. One module per role:
 
 The navigation node (``ea_nav_node``)
-    ``node``          ``EANavNode``: wiring, callbacks, the control tick, ``main``
+    ``node``          ``EANavNode``: wiring, parameters, the control tick, outputs, ``main``
+    ``input_callbacks``     its sensor and goal_pose callbacks (a mixin)
+    ``watchdog_callbacks``  its wall-time watchdog timer and cmd_vel peer check (a mixin)
+    ``robot_wiring``        its TF buffer, mount check and action server (a mixin)
     ``params``        parameter declarations, descriptors, run-time validation
     ``startup``       loading the policy from the checkpoint (``StartupError``)
     ``inputs``        what arrived when, malformed messages, clock jumps
@@ -11,7 +14,11 @@ The navigation node (``ea_nav_node``)
     ``goal``          the goal in odom, re-expressed in the base frame
     ``decision``      the tick's command from ``ea_nav_core.control``
     ``outputs``       cmd_vel, ~/plan, ~/markers, /diagnostics (``msg_adapters.builders``)
-    ``watchdog``      the tick deadline
+    ``watchdog``      the tick deadline (wall time) and the node-clock stall
+    ``input_checks``  decoded but unusable inputs: no valid depth, future stamps, frozen or
+                      mismatched pairs, odometry jumps, the largest frame and goal
+    ``decoding``      image decoding off the executor, newest message per topic
+    ``shutdown``      SIGINT/SIGTERM answered in every phase, even if inherited ignored
     ``robot_params``  TF, goal topic and action parameters
     ``tf``, ``tf_tree``  /tf and /tf_static into a transform tree, the camera mount check
     ``navigate_action``  the nav2_msgs/action/NavigateToPose server

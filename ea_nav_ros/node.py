@@ -3,7 +3,10 @@
 One class, :class:`EANavNode` (node name ``ea_nav``); all wiring is in ``__init__``. Topics and
 parameters are docs/DESIGN.md's "The node". The node only connects ROS to the modules that hold
 the roles (``ea_nav_ros/__init__.py`` lists them): params, startup, inputs, sync, goal,
-decision (``ea_nav_core.control``), outputs, watchdog.
+decision (``ea_nav_core.control``), outputs, watchdog. Its callbacks are grouped by role in
+three mixins: ``input_callbacks`` (sensors and goal_pose), ``watchdog_callbacks`` (the wall-time
+watchdog timer) and ``robot_wiring`` (TF and the NavigateToPose action); this file keeps
+start-up, parameters, the control tick and the outputs.
 
 Frames: ``odom`` (world, from the odometry header) and the robot's base frame (x forward,
 y left, the odometry ``child_frame_id``; ``base_link``/``base_footprint`` are accepted for goals).
@@ -16,14 +19,24 @@ makes the next timer calls return at once) and the watchdog (mutually exclusive,
 reentrant: rclpy's MultiThreadedExecutor busy-waits on a ready entity whose mutually exclusive
 group is busy, which burnt a whole core here under 30 Hz input or a stalled tick. Shared state
 is guarded by one lock held only to copy or store references, never while the model runs.
+Images are not decoded on the executor: their callbacks hand the message to one decoder thread
+that keeps only the newest pending message per topic (``ea_nav_ros.decoding``), so decoding can
+never starve the tick or the watchdog.
 
 Safety: every control tick publishes exactly one command. What it is comes from
 ``ea_nav_core.control`` (the same decisions the closed-loop evaluation runs): zero whenever a
 required input (RGB, depth, odometry) is missing, older than ``sensor_timeout`` or last arrived
 malformed, when there is no goal or the goal is reached, while the policy's frame history fills
 and when the policy fails; no forward motion when no correction is feasible (``Plan.stopped``).
-The node adds the timing: the watchdog publishes zero when a tick overruns its deadline, and
-SIGINT publishes a final zero before the node exits.
+The node adds what is about time and plausibility (README "Safety behaviour"): inputs that
+decode but cannot be planned on (``ea_nav_ros.input_checks``: depth without a valid pixel,
+frames stamped in the future, RGB/depth pairs that stopped forming or show different views,
+odometry jumps, oversized images refused from their header) and a second publisher on cmd_vel
+stop the robot with a WARN naming the cause; the watchdog runs on wall time (a steady-clock
+timer) and publishes zero every control period while no tick completes (a hung model, a /clock
+that stalled or never came); SIGINT or SIGTERM publish a final zero within a second, after
+which nothing is published on cmd_vel, even when the process inherited SIGINT ignored
+(``ea_nav_ros.shutdown``).
 """
 
 from __future__ import annotations
@@ -36,7 +49,6 @@ from ea_nav_ros import shutdown  # light (signal, threading): installed before t
 if __name__ == '__main__' or os.path.basename(sys.argv[0]) == 'ea_nav_node':
     shutdown.install()  # Ctrl-C is answered from the first line on (ea_nav_ros.shutdown)
 
-import math
 import threading
 import time
 
@@ -57,38 +69,31 @@ from ea_nav_core.control import Level, State
 from ea_nav_ros import params, robot_params
 from ea_nav_ros.decision import tick_decision
 from ea_nav_ros.decoding import LatestDecoder
-from ea_nav_ros.goal import GoalError, GoalTracker
+from ea_nav_ros.goal import GoalTracker
+from ea_nav_ros.input_callbacks import InputCallbacks
 from ea_nav_ros.input_checks import (
-    MAX_INPUT_PIXELS,
     OdometryGuard,
-    clean_depth,
-    future_stamp_problem,
     pair_problem,
 )
 from ea_nav_ros.inputs import ClockWatch, InputBook
 from ea_nav_ros.outputs import STOP_VALUES, Latencies, NodeOutputs, tick_values
 from ea_nav_ros.params import NodeSettings, ParameterError
 from ea_nav_ros.qos import QUIET_SUB
+from ea_nav_ros.robot_wiring import RobotWiring
 from ea_nav_ros.sim_time import use_quiet_time_source
 from ea_nav_ros.spinning import TimerGate, spin, startup_failed
 from ea_nav_ros.startup import StartupError, checkpoint_is_untrained, load_policy, ready_line
-from ea_nav_ros.sync import Frame, RgbDepthPairer
-from ea_nav_ros.tf import MountCheck, TfListener
-from ea_nav_ros.tf_tree import TransformTree
+from ea_nav_ros.sync import RgbDepthPairer
 from ea_nav_ros.watchdog import ClockStall, TickWatchdog
+from ea_nav_ros.watchdog_callbacks import WatchdogCallbacks
 from msg_adapters import (
-    camera_info_to_intrinsics,
-    image_to_depth,
-    image_to_rgb,
-    odometry_to_pose2d,
-    stamp_to_ns,
     topics,
 )
 
 __all__ = ['EANavNode', 'main']
 
 
-class EANavNode(Node):
+class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
     """The ea_nav node. ``policy``: an object with ``reset()`` and ``step(...)`` as
     ``ea_nav_core.policy.Policy``; ``None`` loads the ``checkpoint`` parameter."""
 
@@ -214,50 +219,6 @@ class EANavNode(Node):
             resolved[sub.topic_name] = name
         return resolved
 
-    def _wire_robot(self, settings: NodeSettings) -> None:
-        """TF buffer, camera mount check and the NavigateToPose server (robot_params)."""
-        from ea_nav_core.embodiment import robot_profile
-
-        self._tf_tree = TransformTree()
-        self._tf_listener = None
-        self._camera_frame = topics.COLOR_FRAME  # then the RGB header's frame_id
-        profile = robot_profile(settings.robot)
-        self._mount = MountCheck(profile.camera_height, profile.camera_pitch_deg)
-        if self._robot.use_tf:
-            self._tf_listener = TfListener(self, self._tf_tree, self._lock)
-        self._action = None
-        if self._robot.action_name:
-            from ea_nav_ros.navigate_action import NavigateToPoseServer
-
-            self._action = NavigateToPoseServer(
-                self,
-                self._robot.action_name,
-                set_goal=self._action_set_goal,
-                clear_goal=self.clear_goal,
-                abort_timeout_s=self._robot.action_abort_timeout,
-                max_linear_speed=lambda: self._settings.max_linear_speed,
-                callback_group=ReentrantCallbackGroup(),
-            )
-
-    def _action_set_goal(self, pose: PoseStamped) -> str:
-        """The NavigateToPose goal becomes the node's goal; GoalError (a ValueError) if not."""
-        x, y = float(pose.pose.position.x), float(pose.pose.position.y)
-        with self._lock:
-            line = self._goal.from_goal_pose(
-                pose.header.frame_id, x, y, self._goal_tf_tree(), source='NavigateToPose'
-            )
-            self._new_goal_locked(line)
-        return line
-
-    def _goal_tf_tree(self) -> TransformTree | None:
-        """The TF tree goals in other frames are placed with; None with use_tf false."""
-        return self._tf_tree if self._tf_listener is not None else None
-
-    def clear_goal(self) -> None:
-        """Drop the goal (action cancel, end): the next tick publishes zero."""
-        with self._lock:
-            self._goal.clear()
-
     # ------------------------------------------------------------------ read-only views
     @property
     def settings(self) -> NodeSettings:
@@ -299,144 +260,6 @@ class EANavNode(Node):
             self._action.superseded('the goal parameter')
         changed = ', '.join(f'{name}={value!r}' for name, value in updates.items())
         self.get_logger().info(f'parameters updated, effective next tick: {changed}')
-
-    # ------------------------------------------------------------------ input callbacks
-    def _note_time_locked(self) -> int:
-        """The node clock now [ns], read under the lock (see inputs.TIME_JUMP_MIN_S); a jump
-        back (a bag loop) resets the history, the RGB/depth pairs and the odometry."""
-        now_ns = self.get_clock().now().nanoseconds
-        jump_s = self._clock_watch.note(now_ns)
-        if jump_s is not None:
-            self._time_jump_note = (
-                f'clock jumped back {jump_s:.3f} s (bag loop?): policy history, '
-                'RGB/depth sync and odometry reset'
-            )
-            self._pairer.reset()
-            self._goal.forget_pose()
-            self._inputs.forget_stamps()
-            self._odom_guard.reset()
-            if not self._wall_watchdog:
-                self._watchdog.reset()  # its readings were on the clock that jumped
-            self._reset_policy = True  # done by the tick thread, never during a step
-            self.get_logger().warn(self._time_jump_note)
-        return now_ns
-
-    def _malformed(self, topic: str, exc: Exception) -> None:
-        with self._lock:
-            warning = self._inputs.malformed(topic, exc, time.monotonic())
-        if warning is not None:
-            self.get_logger().warn(warning)
-
-    def _on_image(self, msg, topic: str, decode, add, arrival_ns: int) -> None:
-        """Decode (on the decoder thread), check and store one image (module docstring)."""
-        try:
-            data = decode(msg, max_pixels=MAX_INPUT_PIXELS)  # refused from the header if larger
-            stamp = stamp_to_ns(msg.header.stamp)
-            if data.ndim == 2:  # depth
-                problem = clean_depth(data)
-                if problem is not None:
-                    raise ValueError(problem)
-        except Exception as exc:  # AdapterError; anything else must not kill the node either
-            self._malformed(topic, exc)
-            return
-        frame = Frame(stamp, arrival_ns, data)
-        with self._lock:
-            now_ns = self._note_time_locked()
-            problem = future_stamp_problem(stamp, now_ns, self._settings.sensor_timeout)
-            if problem is None:
-                add(frame)  # the pairer itself never lets an older frame replace a newer pair
-                in_order = self._inputs.in_order(topic, stamp, self._settings.sensor_timeout)
-                self._inputs.good(topic, stamp if in_order else None)
-        if problem is not None:  # kept out of the pairer: it would block every later pair
-            self._malformed(topic, ValueError(problem))
-
-    def _on_rgb(self, msg) -> None:
-        self._camera_frame = msg.header.frame_id or self._camera_frame  # the mount check's
-        self._decoder.submit(self._inputs.rgb_topic, msg, time.monotonic_ns())
-
-    def _on_depth(self, msg) -> None:
-        self._decoder.submit(topics.TOPIC_DEPTH, msg, time.monotonic_ns())
-
-    def _decode_image(self, topic: str, msg, arrival_ns: int) -> None:
-        """The decoder thread's handler (ea_nav_ros.decoding)."""
-        if topic == topics.TOPIC_DEPTH:
-            self._on_image(msg, topic, image_to_depth, self._pairer.add_depth, arrival_ns)
-        else:
-            self._on_image(msg, topic, image_to_rgb, self._pairer.add_rgb, arrival_ns)
-
-    def _image_dropped(self, topic: str) -> None:
-        """A newer image replaced this topic's pending one before it was decoded."""
-        with self._lock:
-            self._inputs[topic].received += 1
-
-    def _on_camera_info(self, msg: CameraInfo) -> None:
-        try:
-            intrinsics = camera_info_to_intrinsics(msg)
-            stamp = stamp_to_ns(msg.header.stamp)
-        except Exception as exc:
-            self._malformed(topics.TOPIC_CAMERA_INFO, exc)
-            return
-        with self._lock:
-            self._intrinsics = intrinsics
-            self._inputs.good(topics.TOPIC_CAMERA_INFO, stamp)
-
-    def _on_odometry(self, msg: Odometry) -> None:
-        try:
-            pose = tuple(float(v) for v in odometry_to_pose2d(msg))
-            if not all(math.isfinite(v) for v in pose):
-                raise ValueError(f'pose.pose must be finite, got (x, y, yaw) = {pose}')
-            stamp = stamp_to_ns(msg.header.stamp)
-        except Exception as exc:
-            self._malformed(topics.TOPIC_ODOM, exc)
-            return
-        with self._lock:
-            now_ns = self._note_time_locked()
-            if not self._inputs.in_order(topics.TOPIC_ODOM, stamp, self._settings.sensor_timeout):
-                self._inputs[topics.TOPIC_ODOM].received += 1  # overtaken by a newer message: drop
-                return
-            problem = future_stamp_problem(stamp, now_ns, self._settings.sensor_timeout)
-            restarted = False
-            if problem is None:
-                problem, restarted = self._odom_guard.check(pose[0], pose[1], stamp)
-            if restarted:
-                self._goal.forget_pose()
-            if problem is None:
-                placed = self._goal.on_pose(
-                    pose, msg.header.frame_id, msg.child_frame_id, self._settings.goal
-                )
-                self._new_goal_locked(placed)
-                self._inputs.good(topics.TOPIC_ODOM, stamp)
-        if problem is not None:
-            self._malformed(topics.TOPIC_ODOM, ValueError(problem))
-        elif restarted:
-            self.get_logger().warn(
-                f'odometry restarted at ({pose[0]:.3f}, {pose[1]:.3f}) m: accepted after it '
-                'stayed consistent; the goal stays where it was in odom'
-            )
-
-    def _on_goal_pose(self, msg: PoseStamped) -> None:
-        frame = msg.header.frame_id
-        x, y = float(msg.pose.position.x), float(msg.pose.position.y)
-        with self._lock:
-            self._inputs[topics.TOPIC_GOAL].received += 1
-            try:
-                line = self._goal.from_goal_pose(frame, x, y, self._goal_tf_tree())
-                self._new_goal_locked(line)
-            except GoalError as exc:
-                reason = str(exc)
-                self._inputs[topics.TOPIC_GOAL].malformed += 1
-            else:
-                reason = None
-        if reason is not None:
-            self.get_logger().warn(f'{reason}; keeping the previous goal')
-        elif self._action is not None:
-            self._action.superseded(self._robot.goal_topic)
-
-    def _new_goal_locked(self, log_line: str | None) -> None:
-        """A goal was set (``log_line`` not None): the policy starts afresh on the next tick."""
-        if log_line is not None:
-            self._reset_policy = True
-            self.get_logger().info(log_line)
 
     # ------------------------------------------------------------------ timers
     def stop(self, timeout_s: float = 2.0) -> bool:
@@ -542,19 +365,6 @@ class EANavNode(Node):
             reasons = [*reasons, self._cmd_vel_peers]
         return reasons
 
-    def _watchdog_now(self, node_ns: int | None = None) -> int:
-        """The watchdog's clock [ns]: wall (monotonic), or the node clock (``watchdog_clock``)."""
-        if self._wall_watchdog:
-            return time.monotonic_ns()
-        return self.get_clock().now().nanoseconds if node_ns is None else node_ns
-
-    def _check_mount_locked(self) -> str | None:
-        """Every 10th tick: the camera mount from TF against the trained one (a line to log
-        when the verdict changed)."""
-        if self._tf_listener is None or self.tick_count % 10 != 0 or not len(self._tf_tree):
-            return None
-        return self._mount.check(self._tf_tree, self._goal.base_frame, self._camera_frame)
-
     def _tick_values(self, plan, cmd, state, tick_s, frame_latency_s) -> dict[str, str]:
         with self._lock:
             return tick_values(
@@ -590,62 +400,6 @@ class EANavNode(Node):
         if self._publish_cmd((0.0, 0.0), now_ns, self._goal.base_frame, final=final):
             values = {**STOP_VALUES, 'state': state}
             self._outputs.publish_diagnostics(Level.WARN, reason, values, now_ns)
-
-    # ------------------------------------------------------------------ watchdog
-    def _on_watchdog(self) -> None:
-        """Every half control period, on wall time (steady clock): while the control loop has
-        lapsed (a tick overran, or no tick came: /clock stalled or never came), a zero command
-        and a WARN every control period; also the cmd_vel publisher check."""
-        if not self._timer_gate.enter():
-            return
-        try:
-            wall_ns = time.monotonic_ns()
-            node_ns = self.get_clock().now().nanoseconds
-            stall_s = self._clock_stall.note(node_ns, wall_ns)
-            self._check_cmd_vel_peers(wall_ns)
-            new = self._watchdog.check(self._watchdog_now(node_ns))
-            reason = self._watchdog.reason
-            if reason is None:
-                return
-            if self._wall_watchdog and self.get_clock().ros_time_is_active:
-                if node_ns == 0:
-                    reason += '; use_sim_time is true and no /clock has arrived'
-                elif stall_s >= self._settings.control_period_s:
-                    reason += (
-                        f'; use_sim_time is true and the node clock has not advanced for '
-                        f'{stall_s:.3f} s: /clock stalled?'
-                    )
-            self._watchdog_reason = reason
-            if new is not None:
-                self.get_logger().error(f'watchdog: {reason}; publishing zero velocity')
-            if new is not None or wall_ns - self._watchdog_zero_ns >= 0.9 * self.control_period_ns:
-                self._watchdog_zero_ns = wall_ns
-                self.publish_zero(f'watchdog: {reason}; zero velocity published', 'watchdog_stop')
-        finally:
-            self._timer_gate.leave()
-
-    def _check_cmd_vel_peers(self, wall_ns: int) -> None:
-        """Twice a second: does another node publish on our cmd_vel? Then the ticks stop the
-        robot with a WARN naming the publishers, until it is gone (two commanders interleave
-        their commands; neither may drive)."""
-        if wall_ns - self._peers_checked_ns < 500_000_000:
-            return
-        self._peers_checked_ns = wall_ns
-        topic = self._outputs.cmd_vel.topic_name
-        infos = self.get_publishers_info_by_topic(topic)
-        reason = None
-        if len(infos) > 1:
-            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
-            reason = (
-                f'{topic} has {len(infos)} publishers ({", ".join(names)}): another node '
-                'commands the robot; zero velocity until ea_nav is the only one'
-            )
-        with self._lock:
-            changed, self._cmd_vel_peers = reason != self._cmd_vel_peers, reason
-        if changed and reason is not None:
-            self.get_logger().warn(reason)
-        elif changed:
-            self.get_logger().info(f'{topic}: ea_nav is its only publisher again')
 
     def stop_for_shutdown(self, timeout_s: float = 0.5) -> None:
         """Final zero command (nothing is published on cmd_vel after it); waits (bounded) until

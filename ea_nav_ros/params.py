@@ -29,6 +29,7 @@ from rclpy.parameter import Parameter
 from ea_nav_core.checkpoints import default_checkpoint_path
 from ea_nav_core.control import DEFAULT_GOAL_TOLERANCE_M, DEFAULT_RISK_THRESHOLD_M
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
+from ea_nav_core.inference import INFERENCE_MODES
 from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD  # the one default of tau
 from ea_nav_ros.input_checks import MAX_GOAL_DISTANCE_M
 
@@ -83,6 +84,7 @@ class NodeSettings:
     rgb_compressed: bool
     sync_slop: float  # s
     watchdog_factor: float  # deadline = watchdog_factor / control_rate_hz
+    inference: str = 'reference'  # Policy inference path (ea_nav_core.inference.INFERENCE_MODES)
 
     @property
     def control_period_s(self) -> float:
@@ -161,6 +163,15 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
         'device': (
             'cpu',
             _plain('Torch device for the policy: cpu or cuda.', _STRING, read_only=True),
+        ),
+        'inference': (
+            'reference',
+            _plain(
+                'Policy inference path: reference (fp32) or fast (bf16 weights, RGB frames '
+                'encoded off the control tick; ea_nav_core.inference).',
+                _STRING,
+                read_only=True,
+            ),
         ),
         'sensor_timeout': (
             0.5,
@@ -362,6 +373,11 @@ def settings_from_values(values: dict[str, Any]) -> NodeSettings:
     device = str(values['device'])
     if device != 'cpu' and not device.startswith('cuda'):
         raise ValueError(f'parameter device must be cpu or cuda[:N], got {device!r}')
+    inference = str(values.get('inference', 'reference'))
+    if inference not in INFERENCE_MODES:
+        raise ValueError(
+            f'parameter inference must be one of {INFERENCE_MODES}, got {inference!r}'
+        )
     return NodeSettings(
         robot=str(values['robot']),
         embodiment=body,
@@ -380,6 +396,7 @@ def settings_from_values(values: dict[str, Any]) -> NodeSettings:
         rgb_compressed=bool(values['rgb_compressed']),
         sync_slop=float(values['sync_slop']),
         watchdog_factor=float(values['watchdog_factor']),
+        inference=inference,
     )
 
 

@@ -21,7 +21,8 @@ def checkpoint_is_untrained(metadata: dict) -> bool:
 
 
 def load_policy(settings):
-    """Load ``settings.checkpoint`` on ``settings.device``; returns (policy, metadata).
+    """Load ``settings.checkpoint`` on ``settings.device`` with ``settings.inference``'s path;
+    returns (policy, metadata).
 
     ``settings``: the node's ``NodeSettings``. Raises :class:`StartupError` with one line saying
     what is wrong and what to do.
@@ -49,7 +50,11 @@ def load_policy(settings):
 
     try:
         metadata = read_metadata(path)
-        policy = Policy.load(str(path), device=settings.device)
+        policy = Policy.load(
+            str(path),
+            device=settings.device,
+            inference=getattr(settings, 'inference', 'reference'),
+        )
     except (CheckpointError, ValueError, OSError, RuntimeError, KeyError) as exc:
         detail = ' '.join(str(exc).split()) or type(exc).__name__
         raise StartupError(f'parameter checkpoint: {path} cannot be loaded: {detail}') from None

@@ -50,21 +50,21 @@ def untrained(tmp_path_factory) -> str:
     return make_untrained_checkpoint(tmp_path_factory.mktemp('checkpoint'))
 
 
-def _ignore_sigint() -> None:
-    """As a non-interactive shell starts a background job (``bash scripts/test.sh ... &``):
-    SIGINT ignored, inherited through exec. The cause of the old cold-start hang."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _with_sigint_ignored(command: list[str]) -> list[str]:
+    """``command`` started as a non-interactive shell starts a background job (``bash
+    scripts/test.sh ... &``): SIGINT ignored, inherited through exec. The cause of the old
+    cold-start hang. (A shell trap, not preexec_fn, which is unsafe with DDS threads.)"""
+    return ['/bin/sh', '-c', 'trap \'\' INT; exec "$0" "$@"', *command]
 
 
 def test_the_shipped_checkpoint_starts_and_ticks():
     # started the way a background job of a non-interactive shell is: SIGINT ignored
     proc = subprocess.Popen(
-        _node_command(),
+        _with_sigint_ignored(_node_command()),
         env=_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=_ignore_sigint,
     )
     try:
         with ros_session(DOMAIN) as (context, executor, start):

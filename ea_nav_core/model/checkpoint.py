@@ -58,8 +58,8 @@ def read_metadata(path) -> dict[str, str]:
     foreign = _foreign_format(path)
     if foreign is not None:
         raise CheckpointError(
-            f'checkpoint {path!r} is {foreign}, not a .safetensors file; ea_nav never loads '
-            'pickled weights: save the state dict with safetensors.torch.save_file'
+            f'checkpoint {path!r} is not a readable .safetensors file: it is {foreign}; ea_nav '
+            'never loads pickled weights: save the state dict with safetensors.torch.save_file'
         )
     try:
         with safe_open(path, framework='pt') as f:
@@ -78,9 +78,11 @@ def _foreign_format(path: str) -> str | None:
             head = f.read(9)
     except OSError:
         return None
+    if head[8:9] == b'{':
+        return None  # a safetensors header (whose length may start like a pickle)
     if head.startswith(b'PK\x03\x04'):
         return 'a zip archive (a PyTorch torch.save .pt/.pth file)'
-    if head[:1] == b'\x80' and head[1:2] in (b'\x02', b'\x03', b'\x04', b'\x05'):
+    if head[:2] in (b'\x80\x02', b'\x80\x03') or head[:3] in (b'\x80\x04\x95', b'\x80\x05\x95'):
         return 'a Python pickle (a legacy PyTorch .pt/.pth file)'
     return None
 

@@ -50,6 +50,9 @@ ARRIVAL_FAULT_S = 0.6  # a bad message is seen at arrival: zero by the next tick
 STALE_FAULT_S = 1.2  # stale or unpaired data: sensor_timeout (0.5 s) + a tick
 WATCHDOG_FAULT_S = 0.8  # no tick (clock stalled): the watchdog deadline (0.3 s) + a check
 MAX_GAP_S = 0.45  # commands every 0.1 s; 0.58 s was a starved watchdog in the issue
+# no tick at all (clock faults): the watchdog's first zero comes after its deadline (0.3 s);
+# before the fix there was no command at all
+WATCHDOG_GAP_S = WATCHDOG_FAULT_S
 RECOVERY_S = 4.0  # the k-frame history refills (0.6 s) on fresh data
 
 TIMINGS: list[dict] = []
@@ -277,10 +280,11 @@ def run_fault(
     stop_within_s: float,
     warn_text: str,
     recover: bool = True,
+    max_gap_s: float = MAX_GAP_S,
 ) -> Window:
     """Drive, inject (``apply()``), hold it for ``seconds``, end it (``undo()``), and check
     what a robot needs: a zero within ``stop_within_s``, no motion after it while the fault
-    lasts, commands never more than ``MAX_GAP_S`` apart, a WARN containing ``warn_text``, and
+    lasts, commands never more than ``max_gap_s`` apart, a WARN containing ``warn_text``, and
     (``recover``) motion again within ``RECOVERY_S``. Records the timings; returns the window."""
     assert rig.wait_moving(RECOVERY_S + 4.0) is not None, f'{case}: not driving before the fault'
     t0 = time.monotonic()
@@ -292,7 +296,7 @@ def run_fault(
     assert win.stop_s is not None, f'{case}: no zero command during the fault: {win.messages()}'
     assert win.stop_s <= stop_within_s, f'{case}: first zero {win.stop_s:.3f} s after the fault'
     assert not win.moving_after_stop, f'{case}: moved while the fault lasted'
-    assert win.max_gap_s <= MAX_GAP_S, f'{case}: {win.max_gap_s:.3f} s without a command'
+    assert win.max_gap_s <= max_gap_s, f'{case}: {win.max_gap_s:.3f} s without a command'
     assert win.warnings(warn_text), f'{case}: no WARN with {warn_text!r}: {win.messages()}'
     recovery_s = None
     if recover:

@@ -11,10 +11,10 @@ import time
 
 import pytest
 from harness import (
-    MAX_GAP_S,
     RECOVERY_S,
     STALE_FAULT_S,
     WATCHDOG_FAULT_S,
+    WATCHDOG_GAP_S,
     NodeProcess,
     Rig,
     Window,
@@ -55,7 +55,7 @@ def test_use_sim_time_without_clock_publishes_zero_with_a_warning(sim):
     win = Window.of(sim, t0, time.monotonic())
     assert len(win.commands) >= 8, f'{len(win.commands)} commands in 1.5 s without /clock'
     assert all(c[1:] == (0.0, 0.0) for c in win.commands)
-    assert win.max_gap_s <= MAX_GAP_S, f'{win.max_gap_s:.3f} s without a command'
+    assert win.max_gap_s <= WATCHDOG_GAP_S, f'{win.max_gap_s:.3f} s without a command'
     assert win.warnings('no /clock has arrived'), win.messages()
     record(
         'use_sim_time, no /clock at start',
@@ -86,6 +86,7 @@ def test_clock_pause_of_2_s_while_driving_stops(sim):
         2.0,
         WATCHDOG_FAULT_S,
         'node clock has not advanced',
+        max_gap_s=WATCHDOG_GAP_S,
     )
 
 
@@ -94,7 +95,14 @@ def test_clock_jump_back_resets_and_recovers(sim):
         sim.clock_offset_ns -= 20_000_000_000  # a bag loop, a simulator reset
 
     run_fault(
-        sim, '/clock jumps back 20 s', apply, lambda: None, 0.5, STALE_FAULT_S, 'clock jumped back'
+        sim,
+        '/clock jumps back 20 s',
+        apply,
+        lambda: None,
+        0.5,
+        STALE_FAULT_S,
+        'clock jumped back',
+        max_gap_s=WATCHDOG_GAP_S,
     )
 
 
@@ -104,7 +112,7 @@ def test_clock_jump_forward_keeps_commands_flowing(sim):
     sim.clock_offset_ns += 30_000_000_000
     time.sleep(1.0)
     win = Window.of(sim, t0, time.monotonic())
-    assert win.max_gap_s <= MAX_GAP_S, f'{win.max_gap_s:.3f} s without a command'
+    assert win.max_gap_s <= WATCHDOG_GAP_S, f'{win.max_gap_s:.3f} s without a command'
     assert sim.wait_moving(RECOVERY_S) is not None
     record(
         '/clock jumps forward 30 s',
@@ -167,4 +175,5 @@ def test_use_sim_time_switched_on_at_run_time_without_clock_stops(wall_node):
         1.5,
         WATCHDOG_FAULT_S,
         'use_sim_time is true',
+        max_gap_s=WATCHDOG_GAP_S,
     )

@@ -1,0 +1,187 @@
+"""The policy's inference paths and the background RGB encoder of the fast one (no rclpy).
+
+``Policy(model, inference=...)``:
+
+- ``'reference'`` (default): the model as given (fp32 unless ``precision='bf16'``); each tick
+  encodes its own RGB frame (once, then it is cached) and the depth frame. The slow path every
+  other path is measured against.
+- ``'fast'``: bfloat16 weights (AMX / AVX-512-BF16 matrix units on CPUs that have them, tensor
+  cores on CUDA; normalisation and kinematics stay float32) and RGB frames encoded **off the
+  control tick**:
+  ``Policy.submit_frame(rgb, stamp_s)`` (the node calls it for every decoded RGB frame) hands
+  the frame to one background thread, which encodes the newest submitted frame and keeps it in
+  the policy's feature cache. The tick then runs the depth encoder and the transformer heads
+  only (channels-last convolutions, bf16 autocast, int8 dynamic quantisation, ONNX Runtime and
+  ``torch.compile`` were measured and not taken: ``benchmarks/inference_candidates.py``).
+  Rules (``FramePrefetcher``):
+
+  * only the newest pending frame is kept; a frame less than ``prefetch_interval_s`` after the
+    newest cached one is skipped (default ``DEFAULT_PREFETCH_INTERVAL_S``: at 30 Hz every other
+    frame is encoded, enough for a 10 Hz tick and the 0.2 s history spacing);
+  * the tick uses its own frame's encoding when it is cached (waiting for it while the thread
+    encodes it); otherwise the newest frame the thread encoded, when it is older than the tick's
+    stamp by less than ``max_rgb_lag_s`` (default half a history interval, the tolerance every
+    other history slot already has; ``Plan.rgb_lag_s`` says by how much); otherwise the tick
+    encodes the frame itself as the reference path does. A policy that is never given frames
+    through ``submit_frame`` therefore behaves like a bf16 reference policy.
+
+Deviation from the reference on the same weights and frames is measured by
+``benchmarks/policy_latency.py`` and bounded in ``tests/test_inference.py``
+(``FAST_WAYPOINT_TOL_M``, ``FAST_DISTANCE_TOL_M``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+__all__ = [
+    'DEFAULT_PREFETCH_INTERVAL_S',
+    'FAST_DISTANCE_TOL_M',
+    'FAST_WAYPOINT_TOL_M',
+    'INFERENCE_MODES',
+    'FramePrefetcher',
+    'prepare_model',
+]
+
+INFERENCE_MODES = ('reference', 'fast')
+DEFAULT_PREFETCH_INTERVAL_S = 0.05  # s, smallest stamp spacing of frames encoded off the tick
+PREFETCH_WAIT_S = 2.0  # s, longest wait of a tick for the encoding of its own frame
+# Bounds of the fast path's plan deviation from the fp32 reference (same weights, same frames):
+# largest raw waypoint difference [m] and largest predicted distance difference [m].
+FAST_WAYPOINT_TOL_M = 0.02
+FAST_DISTANCE_TOL_M = 0.05
+
+
+def prepare_model(model, precision: str):
+    """Cast ``model`` in place for ``precision``: 'bf16' casts the weights to bfloat16 (the
+    normaliser's buffers stay float32). Returns the model."""
+    if precision == 'bf16':
+        model.to(torch.bfloat16)
+        model.normaliser.float()
+    return model
+
+
+@dataclass
+class _Pending:
+    rgb: np.ndarray
+    stamp_s: float
+    generation: int
+
+
+class FramePrefetcher:
+    """One daemon thread that encodes the newest submitted RGB frame off the control tick.
+
+    ``encode(rgb, stamp_s, generation)`` does the work (preprocess, encode, store in the
+    policy's cache; it decides itself whether a result is still wanted). ``newest_stamp()``
+    gives the newest cached stamp (None when empty): frames within ``interval_s`` of it are
+    skipped. Started on the first ``submit``; ``close`` stops it.
+    """
+
+    def __init__(
+        self,
+        encode: Callable[[np.ndarray, float, int], None],
+        newest_stamp: Callable[[], float | None],
+        interval_s: float,
+    ) -> None:
+        self._encode = encode
+        self._newest_stamp = newest_stamp
+        self.interval_s = float(interval_s)
+        self._cond = threading.Condition()
+        self._pending: _Pending | None = None
+        self._busy: _Pending | None = None  # the frame being encoded now
+        self._thread: threading.Thread | None = None
+        self._closed = False
+        self.encoded = 0  # frames encoded by the thread
+        self.skipped = 0  # frames dropped (a newer one came, or within interval_s)
+        self.last_encode_s = float('nan')  # wall time of the last encoding, s
+        self.error: BaseException | None = None  # the last exception of the thread
+
+    def submit(self, rgb: np.ndarray, stamp_s: float, generation: int) -> None:
+        """Queue ``rgb`` (replacing a pending, not yet started frame). Never blocks on a model."""
+        with self._cond:
+            if self._closed:
+                return
+            if self._pending is not None:
+                self.skipped += 1
+            self._pending = _Pending(rgb, float(stamp_s), generation)
+            if self._thread is None:
+                self._thread = threading.Thread(
+                    target=self._run, name='ea_nav_rgb_prefetch', daemon=True
+                )
+                self._thread.start()
+            self._cond.notify_all()
+
+    def wait_for(self, stamp_s: float, timeout_s: float = PREFETCH_WAIT_S) -> None:
+        """Return once no frame stamped at or before ``stamp_s`` is pending or being encoded
+        (or after ``timeout_s``)."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                waiting = [
+                    f
+                    for f in (self._pending, self._busy)
+                    if f is not None and f.stamp_s <= stamp_s
+                ]
+                left = deadline - time.monotonic()
+                if not waiting or left <= 0 or self._thread is None:
+                    return
+                self._cond.wait(left)
+
+    def idle(self, timeout_s: float = 10.0) -> bool:
+        """Wait until nothing is pending or being encoded; True when idle."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while self._pending is not None or self._busy is not None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+        return True
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._pending = None
+            self._cond.notify_all()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+
+    def _take(self) -> _Pending | None:
+        with self._cond:
+            while self._pending is None and not self._closed:
+                self._cond.wait()
+            if self._closed:
+                return None
+            frame, self._pending = self._pending, None
+            newest = self._newest_stamp()
+            if newest is not None and 0.0 <= frame.stamp_s - newest < self.interval_s:
+                self.skipped += 1
+                self._cond.notify_all()
+                return _Pending(frame.rgb, float('nan'), -1)  # nothing to encode
+            self._busy = frame
+            return frame
+
+    def _run(self) -> None:
+        while True:
+            frame = self._take()
+            if frame is None:
+                return
+            if frame.generation < 0:
+                continue
+            t0 = time.perf_counter()
+            try:
+                self._encode(frame.rgb, frame.stamp_s, frame.generation)
+                self.encoded += 1
+                self.last_encode_s = time.perf_counter() - t0
+            except Exception as exc:  # a bad frame must not kill the thread; the tick re-encodes
+                self.error = exc
+            finally:
+                with self._cond:
+                    self._busy = None
+                    self._cond.notify_all()
