@@ -84,6 +84,11 @@ def _log(out: Path, step: str, info: dict, did_work: bool = True) -> None:
     tmp.replace(path)
 
 
+def _logged(out: Path, step: str) -> dict:
+    path = out / 'rebuild_log.json'
+    return json.loads(path.read_text()).get(step, {}) if path.exists() else {}
+
+
 def _trained(out_dir: Path) -> bool:
     return (out_dir / 'model.safetensors').exists()
 
@@ -197,6 +202,10 @@ def rebuild(cfg: RebuildConfig) -> Path:
         ckpt = _train(cfg, 'pretrain', out / f'dagger_{r}', data, cfg.dagger_steps, init_from=ckpt)
         info = {'beta': beta, 'rollouts': counts, 'checkpoint': ckpt,
                 'wall_s': time.perf_counter() - t0}  # fmt: skip
+        if (
+            counts['new'] == 0
+        ):  # resumed after the rollouts: keep the counts of the run that did them
+            info['rollouts'] = _logged(out, f'dagger_{r}').get('rollouts', counts)
         _log(out, f'dagger_{r}', info, did_work=not had)
 
     t0 = time.perf_counter()
