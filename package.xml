@@ -25,6 +25,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>action_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>nav2_msgs</exec_depend>
   <!-- Python libraries the code imports that Ubuntu 24.04 / Jazzy ship as apt packages: taken

@@ -34,6 +34,7 @@ setup(
     entry_points={
         'console_scripts': [
             'ea_nav_node = ea_nav_ros.node:main',
+            'ea_nav_lifecycle_node = ea_nav_ros.lifecycle_node:main',
             'ea_nav_sim_bridge = ea_nav_ros.sim_bridge:main',
             'ea_nav_go2_relay = ea_nav_ros.go2_relay:main',
             'ea-nav-replay = ea_nav_ros.replay:main',

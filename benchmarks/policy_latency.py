@@ -1,6 +1,6 @@
 """Policy tick latency of both presets against a DINOv3-S/16 forward pass measured in the same run.
 
-    python benchmarks/policy_latency.py [--threads 2] [--ticks 12] [--device cpu]
+    python benchmarks/policy_latency.py [--threads 2] [--ticks 12] [--device cpu] [--presets paper]
 
 Prints median / p90 ms per ``Policy.step`` (batch 1) with the frame cache, without it (all k
 frames re-encoded), the paper preset's bare RGB + depth encoder passes, the bf16 path, the
@@ -146,6 +146,7 @@ def main() -> None:
     ap.add_argument('--threads', type=int, default=2)
     ap.add_argument('--ticks', type=int, default=12, help='timed ticks per case (paper preset)')
     ap.add_argument('--device', default='cpu')
+    ap.add_argument('--presets', default='tiny,paper', help='comma-separated: tiny, paper')
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     device = torch.device(args.device)
@@ -161,7 +162,8 @@ def main() -> None:
     print(f'yardstick DINOv3-S/16 fp32 forward @224: {y0:.1f} ms (before)')
     rows = []
     for preset, ticks in (('tiny', 100), ('paper', args.ticks)):
-        rows += preset_rows(preset, ticks, device)
+        if preset in args.presets.split(','):
+            rows += preset_rows(preset, ticks, device)
     y1 = YARD.ms()
     y = 0.5 * (y0 + y1)
     print(

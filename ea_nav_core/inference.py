@@ -6,18 +6,21 @@
   encodes its own RGB frame (once, then it is cached) and the depth frame. The slow path every
   other path is measured against.
 - ``'fast'``: bfloat16 weights (AMX / AVX-512-BF16 matrix units on CPUs that have them, tensor
-  cores on CUDA; normalisation and kinematics stay float32) and RGB frames encoded **off the
-  control tick**:
+  cores on CUDA; normalisation and kinematics stay float32), the depth encoder's weights in
+  channels-last layout (ConvNeXt's per-block NCHW <-> NHWC permutes then need no copies) and
+  RGB frames encoded **off the control tick**:
   ``Policy.submit_frame(rgb, stamp_s)`` (the node calls it for every decoded RGB frame) hands
   the frame to one background thread, which encodes the newest submitted frame and keeps it in
   the policy's feature cache. The tick then runs the depth encoder and the transformer heads
-  only (channels-last convolutions, bf16 autocast, int8 dynamic quantisation, ONNX Runtime and
-  ``torch.compile`` were measured and not taken: ``benchmarks/inference_candidates.py``).
+  only (bf16 autocast, int8 dynamic quantisation, ONNX Runtime and ``torch.compile`` were
+  measured and not taken: ``benchmarks/inference_candidates.py``).
   Rules (``FramePrefetcher``):
 
   * only the newest pending frame is kept; a frame less than ``prefetch_interval_s`` after the
-    newest cached one is skipped (default ``DEFAULT_PREFETCH_INTERVAL_S``: at 30 Hz every other
-    frame is encoded, enough for a 10 Hz tick and the 0.2 s history spacing);
+    newest cached one is skipped (default ``DEFAULT_PREFETCH_INTERVAL_S`` = 0.09 s: about one
+    encoding per 10 Hz tick, every third frame of a 30 Hz camera, every frame at 10 Hz; at
+    0.05 s the thread encoded every other 30 Hz frame and took a whole core on this 2-core
+    machine);
   * the tick uses its own frame's encoding when it is cached (waiting for it while the thread
     encodes it); otherwise the newest frame the thread encoded, when it is older than the tick's
     stamp by less than ``max_rgb_lag_s`` (default half a history interval, the tolerance every
@@ -50,7 +53,7 @@ __all__ = [
 ]
 
 INFERENCE_MODES = ('reference', 'fast')
-DEFAULT_PREFETCH_INTERVAL_S = 0.05  # s, smallest stamp spacing of frames encoded off the tick
+DEFAULT_PREFETCH_INTERVAL_S = 0.09  # s, smallest stamp spacing of frames encoded off the tick
 PREFETCH_WAIT_S = 2.0  # s, longest wait of a tick for the encoding of its own frame
 # Bounds of the fast path's plan deviation from the fp32 reference (same weights, same frames):
 # largest raw waypoint difference [m] and largest predicted distance difference [m].
@@ -58,12 +61,15 @@ FAST_WAYPOINT_TOL_M = 0.02
 FAST_DISTANCE_TOL_M = 0.05
 
 
-def prepare_model(model, precision: str):
+def prepare_model(model, precision: str, channels_last: bool = False):
     """Cast ``model`` in place for ``precision``: 'bf16' casts the weights to bfloat16 (the
-    normaliser's buffers stay float32). Returns the model."""
+    normaliser's buffers stay float32); ``channels_last`` puts the depth encoder's weights in
+    channels-last layout. Returns the model."""
     if precision == 'bf16':
         model.to(torch.bfloat16)
         model.normaliser.float()
+    if channels_last:
+        model.input_encoder.depth_encoder.to(memory_format=torch.channels_last)
     return model
 
 

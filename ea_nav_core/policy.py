@@ -46,7 +46,8 @@ earlier than the previous one (bag loop, simulator reset) clears the history by 
 The embodiment is an input of every tick: it can change between ticks without a reload.
 
 Inference paths (``inference=``, ``ea_nav_core.inference``): ``'reference'`` is the above in
-fp32; ``'fast'`` runs bf16 weights and encodes RGB frames off the tick (``submit_frame``), so a tick runs the depth encoder and the transformer heads only.
+fp32; ``'fast'`` runs bf16 weights, a channels-last depth encoder and encodes RGB frames off
+the tick (``submit_frame``), so a tick runs the depth encoder and the transformer heads only.
 """
 
 from __future__ import annotations
@@ -270,7 +271,7 @@ class Policy:
         if fast and not cache_frames:
             raise ValueError("inference='fast' needs cache_frames=True")
         self.device = torch.device(device)
-        self.model = prepare_model(model.to(self.device).eval(), precision)
+        self.model = prepare_model(model.to(self.device).eval(), precision, channels_last=fast)
         self.cfg = model.cfg
         self.precision = precision
         self.inference = inference

@@ -7,6 +7,10 @@ The navigation node (``ea_nav_node``)
     ``input_callbacks``     its sensor and goal_pose callbacks (a mixin)
     ``watchdog_callbacks``  its wall-time watchdog timer and cmd_vel peer check (a mixin)
     ``robot_wiring``        its TF buffer, mount check and action server (a mixin)
+    ``diagnostics``         its ~1 Hz aggregated status, sent at once on a change, input
+                            rates (a mixin and the pure throttle and rates)
+    ``lifecycle_node``      ``EANavLifecycleNode`` (``ea_nav_lifecycle_node``): the same node,
+                            managed (configure, activate, deactivate, cleanup, shutdown)
     ``params``        parameter declarations, descriptors, run-time validation
     ``startup``       loading the policy from the checkpoint (``StartupError``)
     ``inputs``        what arrived when, malformed messages, clock jumps

@@ -98,11 +98,12 @@ class InputCallbacks:
             self._on_image(msg, topic, image_to_rgb, self._add_rgb, arrival_ns)
 
     def _add_rgb(self, frame: Frame) -> None:
-        """Store an RGB frame for pairing and hand it to the policy's off-tick encoder
-        (``Policy.submit_frame``, inference:=fast; it returns at once)."""
+        """Store an RGB frame for pairing and, while a goal is being driven to, hand it to the
+        policy's off-tick encoder (``Policy.submit_frame``, inference:=fast; it returns at once;
+        without a goal no tick plans, so nothing is encoded). Called under ``self._lock``."""
         self._pairer.add_rgb(frame)
         submit = getattr(self._policy, 'submit_frame', None)
-        if submit is not None:
+        if submit is not None and self._goal.goal_base is not None and not self._goal.reached:
             submit(frame.data, frame.stamp_ns * 1e-9)  # the stamp the tick passes to step
 
     def wait_decoded(self, timeout_s: float = 1.0) -> bool:

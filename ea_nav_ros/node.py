@@ -4,9 +4,10 @@ One class, :class:`EANavNode` (node name ``ea_nav``); all wiring is in ``__init_
 parameters are docs/DESIGN.md's "The node". The node only connects ROS to the modules that hold
 the roles (``ea_nav_ros/__init__.py`` lists them): params, startup, inputs, sync, goal,
 decision (``ea_nav_core.control``), outputs, watchdog. Its callbacks are grouped by role in
-three mixins: ``input_callbacks`` (sensors and goal_pose), ``watchdog_callbacks`` (the wall-time
-watchdog timer) and ``robot_wiring`` (TF and the NavigateToPose action); this file keeps
-start-up, parameters, the control tick and the outputs.
+mixins: ``input_callbacks`` (sensors and goal_pose), ``watchdog_callbacks`` (the wall-time
+watchdog timer), ``robot_wiring`` (TF and the NavigateToPose action) and ``diagnostics`` (the
+~1 Hz status); this file keeps start-up, parameters, the control tick and the outputs.
+``_configure`` builds everything; ``ea_nav_ros.lifecycle_node`` calls it on configure.
 
 Frames: ``odom`` (world, from the odometry header) and the robot's base frame (x forward,
 y left, the odometry ``child_frame_id``; ``base_link``/``base_footprint`` are accepted for goals).
@@ -69,6 +70,7 @@ from ea_nav_core.control import Level, State
 from ea_nav_ros import params, robot_params
 from ea_nav_ros.decision import tick_decision
 from ea_nav_ros.decoding import LatestDecoder
+from ea_nav_ros.diagnostics import DiagnosticsReport, InputRates, StatusThrottle
 from ea_nav_ros.goal import GoalTracker
 from ea_nav_ros.input_callbacks import InputCallbacks
 from ea_nav_ros.input_checks import (
@@ -76,7 +78,7 @@ from ea_nav_ros.input_checks import (
     pair_problem,
 )
 from ea_nav_ros.inputs import ClockWatch, InputBook
-from ea_nav_ros.outputs import STOP_VALUES, Latencies, NodeOutputs, tick_values
+from ea_nav_ros.outputs import STOP_VALUES, Latencies, NodeOutputs
 from ea_nav_ros.params import NodeSettings, ParameterError
 from ea_nav_ros.qos import QUIET_SUB
 from ea_nav_ros.robot_wiring import RobotWiring
@@ -93,9 +95,11 @@ from msg_adapters import (
 __all__ = ['EANavNode', 'main']
 
 
-class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
+class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsReport, Node):
     """The ea_nav node. ``policy``: an object with ``reset()`` and ``step(...)`` as
     ``ea_nav_core.policy.Policy``; ``None`` loads the ``checkpoint`` parameter."""
+
+    MANAGED = False  # the lifecycle variant (ea_nav_ros.lifecycle_node) configures later
 
     def __init__(self, *, policy=None, watchdog_clock: str = 'wall', **node_kwargs) -> None:
         """``watchdog_clock``: 'wall' (the default, and what a robot needs: the watchdog sees a
@@ -106,6 +110,13 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
             raise ValueError(f"watchdog_clock must be 'wall' or 'node', got {watchdog_clock!r}")
         super().__init__(topics.NODE_NAME, **node_kwargs)
         use_quiet_time_source(self)  # use_sim_time without a busy /clock subscription
+        self._wall_watchdog = watchdog_clock == 'wall'
+        if not self.MANAGED:
+            self._configure(policy)
+
+    def _configure(self, policy=None) -> None:
+        """Parameters, the policy, state, I/O and timers: the whole node (the lifecycle node's
+        configure). A managed node starts inactive: its timers' gate closed, commands held."""
         settings = self._settings = self._declare(policy)
         try:  # TF, the goal topic, the NavigateToPose action (ea_nav_ros.robot_params)
             self._robot = robot_params.declare_robot_parameters(self)
@@ -121,7 +132,6 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
         self._reset_policy = False  # set by callbacks, done by the control tick
         self._intrinsics: np.ndarray | None = None
         self._time_jump_note: str | None = None
-        self._wall_watchdog = watchdog_clock == 'wall'
         self._watchdog = TickWatchdog(
             settings.tick_deadline_s, self._watchdog_now() if self._wall_watchdog else None
         )
@@ -133,8 +143,13 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
         self._peers_checked_ns = 0
         self._cmd_lock = threading.Lock()  # orders commands: nothing follows the final zero
         self._final_zero_sent = False
+        self._held = self.MANAGED  # inactive: no command until activate (lifecycle_node)
         self._latencies = Latencies()
+        self._rates = InputRates()  # arrival rates for /diagnostics (ea_nav_ros.diagnostics)
+        self._status = StatusThrottle(self._robot.diagnostic_period, settings.control_period_s / 2)
         self._timer_gate = TimerGate()  # stop() closes it before the executor shuts down
+        if self.MANAGED:
+            self._timer_gate.stop(0.0)  # opened by activate
         self._tick_lock = threading.Lock()  # held by the running control tick
         self.tick_count = 0  # completed control ticks (replay waits on this)
         self.ticks_skipped = 0  # timer calls that found the previous tick still running
@@ -258,6 +273,7 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
                 self._new_goal_locked(self._goal.request_param_goal(new.goal))
         if 'goal' in updates and new.goal is not None and self._action is not None:
             self._action.superseded('the goal parameter')
+        self._status.force()  # /diagnostics shows the new values on the next tick
         changed = ', '.join(f'{name}={value!r}' for name, value in updates.items())
         self.get_logger().info(f'parameters updated, effective next tick: {changed}')
 
@@ -302,6 +318,7 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
             mount_line = self._check_mount_locked()
             pose, odom_frame = self._goal.pose, self._goal.odom_frame
             ages = self._inputs.ages(now_ns)
+            self._rates.note_inputs(now_ns, self._inputs, self.tick_count)
             pair = self._pairer.pair
             goal_base = None if self._goal.goal_base is None else self._goal.goal_base.copy()
             time_jump_note, self._time_jump_note = self._time_jump_note, None
@@ -338,8 +355,8 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
         if pair is not None and plan is not None:
             frame_latency_s = (time.monotonic_ns() - pair.newest_arrival_ns) * 1e-9
             self._outputs.publish_plan(plan, now_ns, base_frame, settings.risk_threshold)
-        values = {**ages, **self._tick_values(plan, cmd, state, tick_s, frame_latency_s)}
-        self._outputs.publish_diagnostics(level, message, values, now_ns)
+        tick = (plan, cmd, tick_s, frame_latency_s)  # ~1 Hz, at once on a change:
+        self._publish_status(level, state, message, now_ns, ages, tick)
         with self._lock:
             self._latencies.add(tick_s, frame_latency_s)
             self.last_plan = plan
@@ -365,41 +382,30 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, Node):
             reasons = [*reasons, self._cmd_vel_peers]
         return reasons
 
-    def _tick_values(self, plan, cmd, state, tick_s, frame_latency_s) -> dict[str, str]:
-        with self._lock:
-            return tick_values(
-                cmd,
-                state,
-                plan,
-                tick_s=tick_s,
-                frame_latency_s=frame_latency_s,
-                latencies=self._latencies,
-                intrinsics=self._intrinsics,
-                goal_base=self._goal.goal_base,
-                time_jumps=self._clock_watch.jumps,
-                watchdog_trips=self._watchdog.trips,
-                embodiment=self._settings.embodiment,
-            )
-
     # ------------------------------------------------------------------ outputs
-    def _publish_cmd(self, cmd, now_ns: int, base_frame: str, final: bool = False) -> bool:
-        """Publish ``cmd``; False (nothing sent) once the final zero went out. ``final``: this
-        is the final zero (it stays the last command, whatever a running tick does)."""
+    def _publish_cmd(self, cmd, now_ns, base_frame, final=False, hold=False) -> bool:
+        """Publish ``cmd``; False (nothing sent) once the final zero went out, or while held
+        (an inactive lifecycle node). ``final``: this is the final zero (it stays the last
+        command, whatever a running tick does); ``hold``: nothing follows until activate."""
         with self._cmd_lock:
-            if self._final_zero_sent:
+            if self._final_zero_sent or (self._held and not final):
                 return False
-            self._final_zero_sent = final
+            self._final_zero_sent, self._held = final, hold
             self._outputs.publish_cmd(cmd, now_ns, base_frame)
         with self._lock:
             self.commands_published += 1
         return True
 
-    def publish_zero(self, reason: str, state: str = 'stopped', final: bool = False) -> None:
-        """Publish one zero command and a diagnostic saying why (watchdog, shutdown)."""
+    def publish_zero(self, reason: str, state='stopped', final=False, hold=False) -> None:
+        """Publish one zero command and a diagnostic saying why (watchdog, shutdown,
+        deactivate), that one at once when it is news (``StatusThrottle``)."""
         now_ns = self.get_clock().now().nanoseconds
-        if self._publish_cmd((0.0, 0.0), now_ns, self._goal.base_frame, final=final):
-            values = {**STOP_VALUES, 'state': state}
-            self._outputs.publish_diagnostics(Level.WARN, reason, values, now_ns)
+        base = self._goal.base_frame
+        if self._publish_cmd((0.0, 0.0), now_ns, base, final=final, hold=hold):
+            due_ns = self._watchdog_now(now_ns)  # wall time: a /clock that stalled too
+            if self._status.due(Level.WARN, state, reason, due_ns, force=final or hold):
+                values = {**STOP_VALUES, 'state': state}
+                self._outputs.publish_diagnostics(Level.WARN, reason, values, now_ns)
 
     def stop_for_shutdown(self, timeout_s: float = 0.5) -> None:
         """Final zero command (nothing is published on cmd_vel after it); waits (bounded) until

@@ -384,7 +384,10 @@ class _Session:
             policy=policy,
             context=self.context,
             cli_args=cli_args,
-            parameter_overrides=[Parameter('use_sim_time', value=True)],
+            parameter_overrides=[
+                Parameter('use_sim_time', value=True),
+                Parameter('diagnostic_period', value=0.0),  # a status per tick, recorded
+            ],
             watchdog_clock='node',  # the replay steps /clock tick by tick (issue 13)
         )
         return self.ea_nav

@@ -20,7 +20,20 @@ parameter                  default                   meaning
 ``action_abort_timeout``   10.0                      an action goal is aborted after this long
                                                      [s] without progress (stale input, TF
                                                      missing, blocked, policy error)
+``diagnostic_period``      1.0                       the /diagnostics status every this many
+                                                     seconds [s], and at once when its level,
+                                                     state or cause changes; 0: every tick
+                                                     (the bag replay records each tick)
+``camera_height``          -1.0                      the camera mount when TF has none: height
+                                                     [m] of the camera above the base origin;
+                                                     negative: unknown (no mount check)
+``camera_pitch_deg``       0.0                       ... its pitch [deg], positive looks down
+``camera_forward``         0.0                       ... its offset ahead of the base [m]
 =========================  ========================  ==========================================
+
+The trained mount the camera is compared with comes from the checkpoint's metadata
+(``camera_height_m``, ``camera_pitch_deg``, ``camera_forward_m``: ``ea_nav_core.train``
+writes them), else from the robot profile (``ea_nav_ros.tf.trained_mount``).
 """
 
 from __future__ import annotations
@@ -44,6 +57,8 @@ class RobotSettings:
     goal_topic: str  # '' = off
     action_name: str  # '' = off
     action_abort_timeout: float  # s
+    diagnostic_period: float = 1.0  # s; 0 = every tick
+    camera_mount: tuple[float, float, float] | None = None  # (height m, pitch deg, forward m)
 
 
 def _definitions():
@@ -96,6 +111,44 @@ def _definitions():
                 read_only=True,
             ),
         ),
+        'diagnostic_period': (
+            1.0,
+            double_descriptor(
+                'Publish the aggregated /diagnostics status every this many seconds [s], and '
+                'at once when its level, state or cause changes; 0: every control tick.',
+                0.0,
+                60.0,
+                read_only=True,
+            ),
+        ),
+        'camera_height': (
+            -1.0,
+            double_descriptor(
+                'Camera mount when no TF gives it: height [m] of the camera above the base '
+                'origin; negative: unknown (no mount check without TF).',
+                -1.0,
+                5.0,
+                read_only=True,
+            ),
+        ),
+        'camera_pitch_deg': (
+            0.0,
+            double_descriptor(
+                'Camera mount when no TF gives it: pitch [deg], positive looks down.',
+                -90.0,
+                90.0,
+                read_only=True,
+            ),
+        ),
+        'camera_forward': (
+            0.0,
+            double_descriptor(
+                'Camera mount when no TF gives it: offset ahead of the base origin [m].',
+                -5.0,
+                5.0,
+                read_only=True,
+            ),
+        ),
     }
 
 
@@ -113,4 +166,14 @@ def declare_robot_parameters(node) -> RobotSettings:
         goal_topic=str(values['goal_topic']).strip(),
         action_name=str(values['action_name']).strip(),
         action_abort_timeout=float(values['action_abort_timeout']),
+        diagnostic_period=float(values['diagnostic_period']),
+        camera_mount=(
+            None
+            if values['camera_height'] < 0.0
+            else (
+                float(values['camera_height']),
+                float(values['camera_pitch_deg']),
+                float(values['camera_forward']),
+            )
+        ),
     )

@@ -11,11 +11,22 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 
 from ea_nav_ros.params import NodeSettings
-from ea_nav_ros.tf import MountCheck, TfListener
+from ea_nav_ros.tf import MountCheck, TfListener, trained_mount
 from ea_nav_ros.tf_tree import TransformTree
 from msg_adapters import topics
 
-__all__ = ['RobotWiring']
+__all__ = ['RobotWiring', 'checkpoint_metadata']
+
+
+def checkpoint_metadata(path: str) -> dict:
+    """The checkpoint's metadata strings (its header only), {} when it cannot be read (a
+    policy passed in by a test, a path that is not a checkpoint)."""
+    from ea_nav_core.model.checkpoint import read_metadata
+
+    try:
+        return dict(read_metadata(path))
+    except Exception:  # any unreadable file: no recorded mount
+        return {}
 
 
 class RobotWiring:
@@ -28,8 +39,10 @@ class RobotWiring:
         self._tf_tree = TransformTree()
         self._tf_listener = None
         self._camera_frame = topics.COLOR_FRAME  # then the RGB header's frame_id
-        profile = robot_profile(settings.robot)
-        self._mount = MountCheck(profile.camera_height, profile.camera_pitch_deg)
+        trained = trained_mount(
+            checkpoint_metadata(settings.checkpoint), robot_profile(settings.robot)
+        )
+        self._mount = MountCheck(**trained)
         if self._robot.use_tf:
             self._tf_listener = TfListener(self, self._tf_tree, self._lock)
         self._action = None
@@ -66,8 +79,13 @@ class RobotWiring:
             self._goal.clear()
 
     def _check_mount_locked(self) -> str | None:
-        """Every 10th tick: the camera mount from TF against the trained one (a line to log
-        when the verdict changed)."""
-        if self._tf_listener is None or self.tick_count % 10 != 0 or not len(self._tf_tree):
+        """Every 10th tick: the camera mount from TF, else from the mount parameters
+        (``camera_height``, ...), against the trained one (a line to log when the verdict
+        changed)."""
+        if self.tick_count % 10 != 0:
             return None
-        return self._mount.check(self._tf_tree, self._goal.base_frame, self._camera_frame)
+        tree = self._tf_tree if self._tf_listener is not None and len(self._tf_tree) else None
+        if tree is None and self._robot.camera_mount is None:
+            return None
+        base, camera = self._goal.base_frame, self._camera_frame
+        return self._mount.check(tree, base, camera, self._robot.camera_mount)

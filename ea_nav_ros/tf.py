@@ -6,9 +6,12 @@ and stores every transform in a :class:`ea_nav_ros.tf_tree.TransformTree` under 
 state lock. Topic names are ``/tf`` and ``/tf_static`` (absolute, like tf2); a namespaced robot
 remaps them (``/tf:=tf``; the launch file's ``namespace`` argument does).
 
-``MountCheck`` compares the camera-to-base transform from TF with the mount the policy was
-trained with (the robot profile's ``camera_height`` and ``camera_pitch_deg``, as the simulator
-placed the camera), and says when it differs beyond ``MOUNT_TOLERANCE_M`` / ``_DEG``.
+``MountCheck`` compares the camera-to-base transform from TF (or, with none, the mount given
+as the parameters ``camera_height``, ``camera_pitch_deg``, ``camera_forward``) with the mount
+the policy was trained with, and says when it differs beyond ``MOUNT_TOLERANCE_M`` / ``_DEG``.
+The trained mount (:func:`trained_mount`) is the checkpoint's metadata (``camera_height_m``,
+``camera_pitch_deg``, ``camera_forward_m`` and the ranges over the training records, written
+by ``ea_nav_core.train.loop``), else the robot profile's, where the simulator puts the camera.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ __all__ = [
     'camera_mount_transforms',
     'simulator_mount_transforms',
     'store_tf_message',
+    'trained_mount',
     'transform_stamped',
 ]
 
@@ -100,35 +104,93 @@ class TfListener:
                 self._node.get_logger().warn(f'TF transform refused: {reason}')
 
 
-class MountCheck:
-    """Warns when TF's camera mount differs from the trained one (at the first lookup and on
-    every change of the verdict)."""
+def _floats(text: str | None, n: int) -> tuple[float, ...] | None:
+    try:
+        values = tuple(float(v) for v in str(text).split(','))
+    except ValueError:
+        return None
+    ok = len(values) == n and all(math.isfinite(v) for v in values)
+    return values if ok else None
 
-    def __init__(self, expected_height_m: float, expected_pitch_deg: float) -> None:
+
+def trained_mount(metadata: dict, profile) -> dict:
+    """The mount the policy was trained with: keyword arguments of :class:`MountCheck`, from
+    the checkpoint's ``metadata`` when it records one, else from ``profile`` (an
+    ``embodiment.RobotProfile``)."""
+    height = _floats(metadata.get('camera_height_m'), 1)
+    pitch = _floats(metadata.get('camera_pitch_deg'), 1)
+    if height is None or pitch is None:
+        return {
+            'expected_height_m': profile.camera_height,
+            'expected_pitch_deg': profile.camera_pitch_deg,
+            'source': 'the robot profile',
+        }
+    return {
+        'expected_height_m': height[0],
+        'expected_pitch_deg': pitch[0],
+        'height_range_m': _floats(metadata.get('camera_height_range_m'), 2),
+        'pitch_range_deg': _floats(metadata.get('camera_pitch_range_deg'), 2),
+        'source': 'the checkpoint',
+    }
+
+
+class MountCheck:
+    """Warns when the real camera mount differs from the trained one (at the first lookup and
+    on every change of the verdict). With trained ranges (``height_range_m``,
+    ``pitch_range_deg``: the training records' min and max), a mount inside a range widened by
+    the tolerance matches; else the expected value plus or minus the tolerance does."""
+
+    def __init__(
+        self,
+        expected_height_m: float,
+        expected_pitch_deg: float,
+        *,
+        height_range_m=None,
+        pitch_range_deg=None,
+        source: str = 'the robot profile',
+    ) -> None:
         self.expected = (float(expected_height_m), float(expected_pitch_deg))
+        self.ranges = (
+            tuple(height_range_m or (self.expected[0],) * 2),
+            tuple(pitch_range_deg or (self.expected[1],) * 2),
+        )
+        self.source = source
         self.measured: tuple[float, float] | None = None
         self._last_verdict: str | None = None
 
-    def check(self, tree: TransformTree, base_frame: str, camera_frame: str) -> str | None:
+    def check(self, tree, base_frame: str, camera_frame: str, fallback=None) -> str | None:
         """A line to log (WARN when it differs, INFO when it matches again), or None when
-        nothing changed or TF has no such transform."""
-        try:
-            transform: Transform = tree.lookup(base_frame, camera_frame)
-        except TransformError:
+        nothing changed or neither TF (``tree``, None: no TF) nor ``fallback`` (the mount
+        parameters: height m, pitch deg, forward m) gives the mount. TF wins."""
+        where = None
+        if tree is not None:
+            try:
+                transform: Transform = tree.lookup(base_frame, camera_frame)
+                height, pitch = float(transform.translation[2]), rotation_pitch_deg(transform)
+                where = f'TF {base_frame} -> {camera_frame}'
+            except TransformError:
+                pass
+        if where is None and fallback is not None:
+            height, pitch = float(fallback[0]), float(fallback[1])
+            where = 'parameters camera_height, camera_pitch_deg'
+        if where is None:
             return None
-        height, pitch = float(transform.translation[2]), rotation_pitch_deg(transform)
         self.measured = (height, pitch)
-        want_h, want_p = self.expected
-        differs = abs(height - want_h) > MOUNT_TOLERANCE_M or (
-            abs(pitch - want_p) > MOUNT_TOLERANCE_DEG
+        (h_lo, h_hi), (p_lo, p_hi) = self.ranges
+        differs = not (h_lo - MOUNT_TOLERANCE_M <= height <= h_hi + MOUNT_TOLERANCE_M) or not (
+            p_lo - MOUNT_TOLERANCE_DEG <= pitch <= p_hi + MOUNT_TOLERANCE_DEG
         )
         verdict = 'differs' if differs else 'matches'
         if verdict == self._last_verdict:
             return None
         self._last_verdict = verdict
+        want_h, want_p = self.expected
+        trained = f'{want_h:.3f} m, {want_p:.1f} deg'
+        if (h_lo, h_hi) != (want_h, want_h) or (p_lo, p_hi) != (want_p, want_p):
+            trained += f' (heights {h_lo:.3f}-{h_hi:.3f} m, pitches {p_lo:.1f}-{p_hi:.1f} deg)'
         where = (
-            f'TF {base_frame} -> {camera_frame}: camera {height:.3f} m high, pitched '
-            f'{pitch:.1f} deg down; the policy was trained with {want_h:.3f} m, {want_p:.1f} deg'
+            f'{where}: camera {height:.3f} m high, pitched {pitch:.1f} deg down; the policy '
+            f'was trained with {trained}, from {self.source}'
         )
         if differs:
             return (

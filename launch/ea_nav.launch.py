@@ -17,6 +17,9 @@ Arguments (``ros2 launch ea_nav ea_nav.launch.py --show-args`` lists them):
 - ``goal_topic``, ``action_name``: the node parameters (goal_pose, ~/navigate_to_pose); empty
   keeps the params file's, ``none`` switches the subscription / the action server off
 - ``checkpoint``, ``use_sim_time``, ``log_level``
+- ``managed``: true starts ``ea_nav_lifecycle_node`` instead, unconfigured until a lifecycle
+  manager (nav2_lifecycle_manager with ``node_names: [ea_nav]``, ``bond_timeout: 0.0``) or
+  ``ros2 lifecycle set`` configures and activates it
 """
 
 import os
@@ -36,6 +39,8 @@ from ea_nav_ros.drivers import (
 from launch import LaunchDescription
 from msg_adapters.topics import NODE_NAME  # the node name the config files are keyed by
 
+LIFECYCLE_NODE = 'ea_nav_lifecycle_node'  # managed:=true (ea_nav_ros.lifecycle_node)
+
 ARGUMENTS = {
     'robot': ('turtlebot3_burger', 'Robot profile; picks config/<robot>.yaml'),
     'params_file': ('', 'ea_nav params file; empty: config/<robot>.yaml'),
@@ -51,6 +56,10 @@ ARGUMENTS = {
     'checkpoint': ('', '.safetensors checkpoint; empty: the params file / shipped one'),
     'use_sim_time': ('false', 'Use /clock (simulation, bag replay)'),
     'log_level': ('info', 'debug | info | warn | error'),
+    'managed': (
+        'false',
+        'true: the lifecycle node ea_nav_lifecycle_node (a manager activates it)',
+    ),
 }
 
 
@@ -78,7 +87,7 @@ def _nodes(context):
     nodes = [
         Node(
             package='ea_nav',
-            executable='ea_nav_node',
+            executable='ea_nav_node' if arg('managed').lower() != 'true' else LIFECYCLE_NODE,
             name=NODE_NAME,
             namespace=namespace,
             output='screen',

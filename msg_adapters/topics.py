@@ -82,7 +82,7 @@ COLOR_FRAME = 'camera_color_optical_frame'  # z forward, x right, y down
 DEPTH_FRAME = 'camera_depth_optical_frame'  # registered to the colour image (same K)
 
 # ---------------------------------------------------------------- names inside messages
-DIAGNOSTIC_NAME = 'ea_nav: policy'  # DiagnosticStatus.name of the node's per-tick status
+DIAGNOSTIC_NAME = 'ea_nav: navigation'  # DiagnosticStatus.name of the node's status (~1 Hz)
 PLAN_MARKER_NS = 'ea_nav_plan'  # spheres at the plan's waypoints, coloured by clearance
 RAW_PLAN_MARKER_NS = 'ea_nav_raw_plan'  # the uncorrected plan, a grey line from the robot
 

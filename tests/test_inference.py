@@ -155,6 +155,7 @@ def test_a_bad_frame_does_not_stop_the_thread():
 
 def test_fast_path_without_submitted_frames_is_the_bf16_reference():
     a, b = twin(EANavConfig.preset('tiny'))
+    a.input_encoder.depth_encoder.to(memory_format=torch.channels_last)  # as the fast path
     bf16, fast = Policy(a, precision='bf16'), Policy(b, inference='fast')
     assert not bf16.submit_frame(np.zeros((4, 4, 3), np.uint8), 0.0)  # reference: no thread
     for i, (rgb, depth) in enumerate(frames(4, 64)):

@@ -72,7 +72,8 @@ def test_colcon_install_space_has_what_a_robot_runs(install):
         assert (share / 'config' / f'{robot}.yaml').is_file(), robot
     assert (share / 'config' / 'ea_nav.rviz').is_file()
     assert (share / 'config' / 'foxglove' / 'ea_nav_layout.json').is_file()
-    for executable in ('ea_nav_node', 'ea_nav_sim_bridge', 'ea_nav_go2_relay', 'ea-nav-replay'):
+    executables = ('ea_nav_node', 'ea_nav_lifecycle_node', 'ea_nav_sim_bridge', 'ea_nav_go2_relay')
+    for executable in (*executables, 'ea-nav-replay'):
         path = install / 'ea_nav' / 'lib' / 'ea_nav' / executable
         assert path.is_file() and os.access(path, os.X_OK), executable
     site = next((install / 'ea_nav' / 'lib').glob('python3*/site-packages'))

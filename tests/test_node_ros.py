@@ -102,7 +102,8 @@ def test_missing_then_stale_depth_stops_within_one_period_and_resumes():
         stop_by = last_depth + 0.3 + PERIOD_S + 0.1  # timeout + one period + scheduling slack
         late = [c for c in driver.commands_since(stop_by)]
         assert late and not _moving(late), f'commands after the depth went stale: {late[:3]}'
-        messages = [m for _, _, m, _ in driver.diagnostics_since(stop_by)]
+        # the status goes out when the cause appears, not every tick: look from the last depth
+        messages = [m for _, _, m, _ in driver.diagnostics_since(last_depth)]
         assert any('camera/depth/image_rect_raw stale' in m for m in messages), messages[-1:]
         # the policy refills its frame history first (HISTORY_S)
         assert driver.stream_until_moving(HISTORY_S + 4.0), 'no motion with fresh depth again'

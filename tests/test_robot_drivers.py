@@ -70,6 +70,7 @@ def test_launch_file_declares_the_robot_arguments():
         'checkpoint',
         'use_sim_time',
         'log_level',
+        'managed',
     }
     assert wanted <= literal, wanted - literal
     assert set(OVERRIDE_ARGUMENTS) == {

@@ -209,7 +209,7 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
     if ctx.is_main:
         if log is not None:
             log.close()
-        _write_outputs(cfg, out, model, model_cfg, end, summary)
+        _write_outputs(cfg, out, model, model_cfg, end, summary, camera_mount_metadata(data))
     return summary
 
 
@@ -243,9 +243,28 @@ def _train_step(cfg: TrainConfig, ctx: DistContext, module, model, optimizer, da
     return lr, loss, logs
 
 
-def _write_outputs(cfg: TrainConfig, out: Path, model, model_cfg, end: int, summary: dict):
-    """Rank 0's files: the deployable checkpoint (once all steps are done), the config and
-    the summary."""
+def camera_mount_metadata(data) -> dict[str, str]:
+    """The camera mount the training records were made with, as checkpoint metadata (read by
+    the node's mount check, ``ea_nav_ros.tf.trained_mount``): the median height [m], pitch
+    [deg, down] and forward offset [m], and the height and pitch ranges ('min,max')."""
+    records = getattr(data, 'records', None) or []
+    if not records:
+        return {}
+    height = np.array([r.camera_height_m for r in records], dtype=np.float64)
+    pitch = np.degrees([r.camera_pitch_rad for r in records])
+    forward = np.array([r.camera_forward_m for r in records], dtype=np.float64)
+    return {
+        'camera_height_m': f'{float(np.median(height)):.4f}',
+        'camera_pitch_deg': f'{float(np.median(pitch)):.3f}',
+        'camera_forward_m': f'{float(np.median(forward)):.4f}',
+        'camera_height_range_m': f'{height.min():.4f},{height.max():.4f}',
+        'camera_pitch_range_deg': f'{pitch.min():.3f},{pitch.max():.3f}',
+    }
+
+
+def _write_outputs(cfg, out: Path, model, model_cfg, end: int, summary: dict, mount=None):
+    """Rank 0's files: the deployable checkpoint (once all steps are done; ``mount``: the
+    :func:`camera_mount_metadata` written into it), the config and the summary."""
     from ea_nav_core.model.checkpoint import save_checkpoint
 
     if end == cfg.steps:
@@ -257,6 +276,7 @@ def _write_outputs(cfg: TrainConfig, out: Path, model, model_cfg, end: int, summ
             'train_data': json.dumps(cfg.data + cfg.bags),
             'frame_interval_s': str(model_cfg.frame_interval_s),
             'horizon_dt_s': str(model_cfg.horizon_dt_s),
+            **(mount or {}),
         }
         save_checkpoint(model, out / 'model.safetensors', meta)
     (out / 'train_config.json').write_text(json.dumps(cfg.to_dict(), indent=2) + '\n')
