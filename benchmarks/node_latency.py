@@ -279,7 +279,8 @@ def run(args, checkpoint: str | None) -> int:
         f'torch {args.threads} thread(s)'
     )
     print(f'load average before: {os.getloadavg()[0]:.2f} (other work skews every figure)')
-    overrides = {'inference': args.inference}
+    # every tick's diagnostics (the node's default publishes them once a second)
+    overrides = {'inference': args.inference, 'diagnostic_period': 0.0}
     if checkpoint is not None:
         overrides['checkpoint'] = checkpoint
     node_args = [a for k, v in overrides.items() for a in ('-p', f'{k}:={v}')]
