@@ -64,8 +64,9 @@ class RebuildConfig:
     # world kinds the DAgger rollouts draw from (default: the expert data's mix)
     dagger_kinds: list[str] = field(default_factory=lambda: list(KIND_MIX))
     stage2_steps: int = 800
-    # stage 2 weighs errors near obstacles up (EANavConfig.distance_near_gain)
-    distance_near_gain: float = 3.0
+    # stage 2 weighs errors near obstacles up (EANavConfig.distance_near_gain); 0: the plain
+    # Huber of the shipped model. 3 was tried (model card, "Tried and not shipped")
+    distance_near_gain: float = 0.0
     label_stride: int = 10
     val_episodes: int = 24
     hindsight_prob: float = 0.3
