@@ -162,6 +162,10 @@ def test_action_and_goal_topic_can_be_switched_off(untrained):
         executor.add_node(node)
         start()
         assert node._action is None
-        subscribed = {name for name, _ in node.get_topic_names_and_types()}
-        assert not any(name.endswith('goal_pose') for name in subscribed), subscribed
-        assert node.count_publishers('/ea_nav/navigate_to_pose/_action/feedback') == 0
+        # this node's own entities (the DDS graph of the domain may still list the servers
+        # of earlier tests' nodes for a while)
+        subscribed = {sub.topic_name for sub in node.subscriptions}
+        assert subscribed and not any(name.endswith('goal_pose') for name in subscribed)
+        published = {pub.topic_name for pub in node.publishers}
+        assert published and not any('_action' in name for name in published), published
+        assert not any(type(w).__name__ == 'ActionServer' for w in node.waitables)

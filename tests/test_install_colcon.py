@@ -132,7 +132,8 @@ def test_installed_node_runs_from_the_install_space_over_dds(install):
             start()
             assert wait_for(lambda: len(commands) >= 3, 60.0), 'installed node never commanded'
             assert all((c.linear.x, c.angular.z) == (0.0, 0.0) for c in commands)  # no inputs
-            assert any('ea_nav' in name for name in statuses)
+            # diagnostics come once a second (and on changes): wait for one
+            assert wait_for(lambda: any('ea_nav' in name for name in statuses), 5.0), statuses
             n = len(commands)
             proc.send_signal(signal.SIGINT)
             _, err = proc.communicate(timeout=30.0)
