@@ -252,8 +252,7 @@ def test_channel_and_metadata_records_match_a_rosbag2_written_mcap(bags, tmp_pat
         capture_output=True,
         check=False,
     )
-    if shown.returncode != 0:
-        pytest.skip('the rosbag2 mirror lacks the test bag')
+    assert shown.returncode == 0, f'the rosbag2 mirror lacks {ROSBAG2_TEST_BAG}: {shown.stderr!r}'
     real.write_bytes(shown.stdout)
 
     def layout(path: Path):

@@ -144,8 +144,7 @@ def test_bad_start_parameter_is_refused_in_one_line(arg, needle, started):
 def test_damaged_bag_is_refused_without_a_traceback(tmp_path):
     bag = ROOT / 'bags' / 'synthetic_corridor'
     mcaps = sorted(bag.glob('*.mcap'))
-    if not mcaps:
-        pytest.skip('no MCAP in bags/synthetic_corridor')
+    assert mcaps, f'the shipped bag {bag} has no .mcap file'
     damaged = tmp_path / 'damaged.mcap'
     data = mcaps[0].read_bytes()
     damaged.write_bytes(data[: len(data) // 3])  # cut mid-recording
