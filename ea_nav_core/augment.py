@@ -108,6 +108,10 @@ class RiskAugmentConfig:
     max_step_m: float | None = None  # path sampling step; None: default_max_step_m(body)
     max_yaw_step_deg: float = math.degrees(DEFAULT_MAX_YAW_STEP_RAD)
     max_distance_m: float = 5.0  # distance labels are clipped here (no obstacle: this value)
+    # a bin is feasible only when its rotated path keeps this much clearance beyond the obstacle
+    # cells' own margin (0: the paper's "collision-free"); a margin keeps the correction head
+    # from calling a plan that only grazes an obstacle feasible (model card, "r5")
+    feasible_clearance_m: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -138,6 +142,11 @@ class RiskAugmentConfig:
                 raise ValueError(
                     f'RiskAugmentConfig.{name} must be > 0, got {getattr(self, name)!r}'
                 )
+        if self.feasible_clearance_m < 0:
+            raise ValueError(
+                'RiskAugmentConfig.feasible_clearance_m must be >= 0, got '
+                f'{self.feasible_clearance_m!r}'
+            )
         if self.max_risk_samples < 0:
             raise ValueError(
                 f'RiskAugmentConfig.max_risk_samples must be >= 0, got {self.max_risk_samples!r}'
@@ -256,7 +265,8 @@ class _Labeller:
     def __init__(self, kept_xy: np.ndarray, embodiment: Embodiment, bounds, cfg) -> None:
         """``kept_xy``: the obstacle subset (one per obstacle_resolution_m cell)."""
         self.embodiment = embodiment
-        self.margin_m = cfg.obstacle_resolution_m * math.sqrt(2.0)
+        # clearance a feasible path keeps: the obstacle cells' margin + the configured one
+        self.margin_m = cfg.obstacle_resolution_m * math.sqrt(2.0) + cfg.feasible_clearance_m
         self.obstacles = kept_xy
         self.checker = FootprintChecker(
             self.obstacles,

@@ -84,7 +84,8 @@ class InputCallbacks:
             self._malformed(topic, ValueError(problem))
 
     def _on_rgb(self, msg) -> None:
-        self._camera_frame = msg.header.frame_id or self._camera_frame  # the mount check's
+        with self._lock:  # the tick's mount check reads it under the lock
+            self._camera_frame = msg.header.frame_id or self._camera_frame
         self._decoder.submit(self._inputs.rgb_topic, msg, time.monotonic_ns())
 
     def _on_depth(self, msg) -> None:

@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ea_nav_ros.qos import QUIET_SUB
 from ea_nav_ros.tf_tree import Transform, TransformError, TransformTree, rotation_pitch_deg
 from msg_adapters import stamp_to_ns
+from msg_adapters.builders import transform_stamped
 
 __all__ = [
     'MOUNT_TOLERANCE_DEG',
@@ -202,21 +203,6 @@ class MountCheck:
     @property
     def differs(self) -> bool:
         return self._last_verdict == 'differs'
-
-
-def transform_stamped(parent: str, child: str, stamp_ns: int, xyz, quaternion_xyzw):
-    """geometry_msgs/TransformStamped ``parent -> child`` (rclpy)."""
-    from geometry_msgs.msg import TransformStamped
-
-    from msg_adapters.stamps import ns_to_stamp
-
-    msg = TransformStamped()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id, msg.child_frame_id = parent, child
-    t, q = msg.transform.translation, msg.transform.rotation
-    t.x, t.y, t.z = (float(v) for v in xyz)
-    q.x, q.y, q.z, q.w = (float(v) for v in quaternion_xyzw)
-    return msg
 
 
 def camera_mount_transforms(

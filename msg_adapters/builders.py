@@ -37,6 +37,7 @@ __all__ = [
     'rgb_to_image',
     'sphere_list_marker',
     'stamp_to_ns',
+    'transform_stamped',
     'twist',
     'twist_stamped',
 ]
@@ -248,6 +249,27 @@ def twist_stamped(v: float, w: float, stamp_ns: int, frame_id: str, types=None):
         'geometry_msgs/msg/TwistStamped',
         header=_header(types, stamp_ns, frame_id),
         twist=twist(v, w, types),
+    )
+
+
+def transform_stamped(parent: str, child: str, stamp_ns: int, xyz, quaternion_xyzw, types=None):
+    """geometry_msgs/TransformStamped ``parent -> child``: translation ``xyz`` [m] and rotation
+    ``quaternion_xyzw`` of the child frame in the parent (header.frame_id is the parent)."""
+    tx, ty, tz = (_finite(v, 'translation') for v in xyz)
+    qx, qy, qz, qw = (_finite(v, 'rotation') for v in quaternion_xyzw)
+    if not isinstance(child, str):
+        raise AdapterError(f'child_frame_id: expected a string, found {type(child).__name__}')
+    return new_message(
+        types,
+        'geometry_msgs/msg/TransformStamped',
+        header=_header(types, stamp_ns, parent),
+        child_frame_id=child,
+        transform=new_message(
+            types,
+            'geometry_msgs/msg/Transform',
+            translation=_vector3(types, x=tx, y=ty, z=tz),
+            rotation=new_message(types, 'geometry_msgs/msg/Quaternion', x=qx, y=qy, z=qz, w=qw),
+        ),
     )
 
 

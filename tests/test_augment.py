@@ -156,6 +156,32 @@ def test_bigger_body_gets_fewer_feasible_bins():
     assert feasible_bins(big) == {30.0, 35.0}
 
 
+def test_feasible_clearance_drops_the_bins_that_only_graze():
+    # The same wall: with a 0.1 m clearance required, the bins that pass it by less drop out
+    # (the 0.2 m body keeps 25..35 of 20..40), and every bin kept clears it by >= 0.1 m.
+    wall = np.c_[np.full(81, 1.5), np.linspace(-0.4, 0.4, 81)]
+    sides = np.vstack([np.c_[np.linspace(-1, 4, 251), np.full(251, y)] for y in (-1.5, 1.5)])
+    obstacles = np.vstack([wall, sides])
+    plan = np.c_[np.linspace(0.25, 2.0, 8), np.zeros(8)]
+    body = Embodiment(0.3, 0.2, 0.3, 0.02)
+
+    def feasible(margin):
+        cfg = RiskAugmentConfig(num_scales=1, alpha_min=1.0, alpha_max=1.0, max_risk_samples=19,
+                                feasible_clearance_m=margin)  # fmt: skip
+        risk = [r for r in augment_sample(obstacles, plan, body, 0, cfg) if r.rotation_deg == 0]
+        return risk[0].feasible
+
+    plain, strict = feasible(0.0), feasible(0.1)
+    assert not np.any(strict & ~plain)
+    assert 0 < strict.sum() < plain.sum()
+    clearances = [
+        label_trajectory(obstacles, rotate_trajectory(plan, b, origin=(0.0, 0.0)), body, 0,
+                         RiskAugmentConfig(max_risk_samples=0)).original.distances.min()
+        for b in BINS_DEG[strict]
+    ]  # fmt: skip
+    assert min(clearances) >= 0.1
+
+
 def test_open_floor_gives_no_risk_and_clipped_distances():
     plan = np.c_[np.linspace(0.3, 2.4, 8), np.zeros(8)]
     res = label_trajectory(np.zeros((0, 2)), plan, BODY, rng=0)
@@ -194,6 +220,7 @@ def test_smoothing_keeps_w0_and_the_shape_and_removes_jitter():
         ({'alpha_min': 2.0}, 'alpha_max'),
         ({'max_risk_samples': -1}, 'max_risk_samples'),
         ({'obstacle_resolution_m': math.nan}, 'obstacle_resolution_m'),
+        ({'feasible_clearance_m': -0.1}, 'feasible_clearance_m'),
     ],
 )
 def test_config_errors_name_the_field(kwargs, field):

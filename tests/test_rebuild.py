@@ -3,6 +3,9 @@ run resumes (nothing is redone, the checkpoint stays byte-identical)."""
 
 import json
 
+import numpy as np
+import pytest
+
 from ea_nav_core.model.checkpoint import read_metadata
 from ea_nav_core.train.rebuild import RebuildConfig, rebuild
 
@@ -33,3 +36,43 @@ def test_rebuild_runs_every_step_and_resumes(tmp_path):
     assert json.loads(meta['train_data'])[-1].endswith('dagger_1')
     before = final.read_bytes()
     assert rebuild(cfg) == final and final.read_bytes() == before
+
+
+def test_rebuild_continues_from_a_checkpoint(tmp_path):
+    """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
+    checkpoint, with their own bodies and the round BC's own peak lr."""
+    base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
+                dagger_steps=2, stage2_steps=2, label_stride=12, val_episodes=1, batch_size=4,
+                progress=False)  # fmt: skip
+    first = rebuild(RebuildConfig(out_dir=str(tmp_path / 'a'), dagger_rounds=1, **base))
+    cfg = RebuildConfig(
+        out_dir=str(tmp_path / 'b'),
+        dagger_rounds=2,
+        init_checkpoint=str(first),
+        first_round=2,
+        dagger_robots=['go2'],
+        dagger_lr_max=2e-4,
+        **base,
+    )
+    final = rebuild(cfg)
+    log = json.loads((tmp_path / 'b' / 'rebuild_log.json').read_text())
+    assert list(log) == ['data', 'dagger_2', 'stage2', 'calibrate']
+    round_cfg = json.loads((tmp_path / 'b' / 'dagger_2' / 'train_config.json').read_text())
+    assert round_cfg['init_from'] == str(first)
+    assert round_cfg['lr_max'] == 2e-4 and round_cfg['lr_min'] == 2e-5
+    assert round_cfg['data'][-1].endswith('dagger_2') and len(round_cfg['data']) == 2
+    ep = np.load(tmp_path / 'b' / 'data' / 'dagger_2' / 'episode_00000.npz')
+    assert float(ep['beta']) == 0.25
+    assert json.loads(read_metadata(final)['train_data'])[-1].endswith('dagger_2')
+
+
+def test_rebuild_rejects_a_missing_init_checkpoint_or_round(tmp_path):
+    def cfg(name, **kw):
+        return RebuildConfig(out_dir=str(tmp_path / name), expert_episodes=0, progress=False, **kw)
+
+    with pytest.raises(FileNotFoundError, match='init_checkpoint'):
+        rebuild(cfg('c', init_checkpoint=str(tmp_path / 'missing.safetensors')))
+    present = tmp_path / 'x.safetensors'
+    present.write_bytes(b'')
+    with pytest.raises(ValueError, match='first_round'):
+        rebuild(cfg('d', init_checkpoint=str(present), first_round=3, dagger_rounds=2))

@@ -167,6 +167,7 @@ def test_risk_labels_roundtrip_and_stage2_mix(tmp_path):
     feas[1, 0] = feas[2, 18] = True
     labels = RiskLabels([0, 0, 0], [4, 4, 4], [True, False, False], wp, dist, feas, ['line'])
     labels.save(tmp_path / 'labels.npz')
+    assert [p.name for p in tmp_path.iterdir()] == ['labels.npz']  # no temporary file left
     back = RiskLabels.load(tmp_path / 'labels.npz', expected_sources=['line'])
     assert back.n_risk == 2 and back.frame_index().tolist() == [[0, 4]]
     with pytest.raises(ValueError, match='other episodes'):
@@ -291,3 +292,10 @@ def test_default_optimizer_leaves_idle_weights_alone():
     cfg = TrainConfig(data=['x'])
     assert run(cfg.optimizer) > 0.0999  # decoupled: 0.1 * (1 - 1e-7) ** 200
     assert run('adam') < 0.01  # the collapse the default avoids
+
+
+def test_feasible_clearance_is_checked_and_keeps_old_resume_keys():
+    with pytest.raises(ValueError, match='feasible_clearance_m'):
+        TrainConfig(data=['x'], feasible_clearance_m=-0.1)
+    assert 'feasible_clearance_m' not in TrainConfig(data=['x']).resume_key()
+    assert TrainConfig(data=['x'], feasible_clearance_m=0.1).resume_key()['feasible_clearance_m']

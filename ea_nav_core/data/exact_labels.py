@@ -70,11 +70,13 @@ def exact_frame_labels(
     max_risk: int,
     outline_xy: np.ndarray | None = None,
     embodiment=None,
+    feasible_clearance_m: float = 0.0,
 ):
     """``augment.AugmentResult`` of frame t from the record's boxes (None: standing plan).
 
     ``outline_xy``: the record's outline points (``box_outline_points``) when the caller has
-    them already; ``embodiment``: label for this body instead of the record's own.
+    them already; ``embodiment``: label for this body instead of the record's own;
+    ``feasible_clearance_m``: ``RiskAugmentConfig.feasible_clearance_m``.
     """
     from ea_nav_core.augment import RiskAugmentConfig, label_trajectory
     from ea_nav_core.data.risk_build import ALPHA_MAX
@@ -91,7 +93,9 @@ def exact_frame_labels(
     pose = rec.pose[t].astype(np.float64)
     near = np.hypot(*(outline_xy - pose[:2]).T) < CROP_RADIUS_M
     local = odom_to_base(outline_xy[near], pose)
-    cfg = RiskAugmentConfig(max_risk_samples=max_risk, alpha_max=ALPHA_MAX)
+    cfg = RiskAugmentConfig(
+        max_risk_samples=max_risk, alpha_max=ALPHA_MAX, feasible_clearance_m=feasible_clearance_m
+    )
     return label_trajectory(local, waypoints, body, np.random.default_rng(seed), cfg)
 
 
@@ -102,6 +106,7 @@ def build_exact_labels(
     max_risk: int,
     seed: int,
     progress: bool = True,
+    feasible_clearance_m: float = 0.0,
 ) -> RiskLabels:
     """The ``RiskLabels`` cache of ``risk_build.build_risk_labels``, from exact geometry."""
     from ea_nav_core.data.risk_build import collect_labels
@@ -115,7 +120,11 @@ def build_exact_labels(
             outlines.clear()  # one record at a time: frames come ordered by record
             body = Embodiment.from_vector(rec.embodiment)
             outlines[i] = box_outline_points(relevant_box_rows(rec.obstacles, body))
-        return exact_frame_labels(rec, t, timing, [seed, i, t], max_risk, outlines[i])
+        return exact_frame_labels(
+            rec, t, timing, [seed, i, t], max_risk, outlines[i], None, feasible_clearance_m
+        )
 
     info = {'max_risk': max_risk, 'seed': seed, 'source': 'exact'}
+    if feasible_clearance_m:
+        info['feasible_clearance_m'] = feasible_clearance_m
     return collect_labels(records, timing, stride, label, 'exact risk labels', info, progress)

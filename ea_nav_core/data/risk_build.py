@@ -38,11 +38,18 @@ ALPHA_MAX = 4.0
 
 
 def frame_labels(
-    rec: EpisodeRecord, t: int, timing: SampleTiming, seed, max_risk: int, embodiment=None
+    rec: EpisodeRecord,
+    t: int,
+    timing: SampleTiming,
+    seed,
+    max_risk: int,
+    embodiment=None,
+    feasible_clearance_m: float = 0.0,
 ):
     """The augmentation result for frame t of ``rec`` (None for a standing plan).
 
-    ``embodiment``: label for this body instead of the record's own (evaluation sizes).
+    ``embodiment``: label for this body instead of the record's own (evaluation sizes);
+    ``feasible_clearance_m``: ``RiskAugmentConfig.feasible_clearance_m``.
     """
     from ea_nav_core.augment import RiskAugmentConfig, risk_trajectory_augmentation
     from ea_nav_core.embodiment import Embodiment
@@ -57,7 +64,9 @@ def frame_labels(
     mount = CameraMount(
         height_m=rec.camera_height_m, pitch_rad=rec.camera_pitch_rad, x_m=rec.camera_forward_m
     )
-    cfg = RiskAugmentConfig(max_risk_samples=max_risk, alpha_max=ALPHA_MAX)
+    cfg = RiskAugmentConfig(
+        max_risk_samples=max_risk, alpha_max=ALPHA_MAX, feasible_clearance_m=feasible_clearance_m
+    )
     return risk_trajectory_augmentation(
         rec.depth[frames].astype(np.float32),
         rec.intrinsics,
@@ -125,11 +134,16 @@ def build_risk_labels(
     max_risk: int,
     seed: int,
     progress: bool = True,
+    feasible_clearance_m: float = 0.0,
 ) -> RiskLabels:
     def label(i: int, t: int):
-        return frame_labels(records[i], t, timing, [seed, i, t], max_risk)
+        return frame_labels(
+            records[i], t, timing, [seed, i, t], max_risk, None, feasible_clearance_m
+        )
 
     info = {'max_risk': max_risk, 'seed': seed}
+    if feasible_clearance_m:
+        info['feasible_clearance_m'] = feasible_clearance_m
     return collect_labels(records, timing, stride, label, 'risk labels', info, progress)
 
 
@@ -141,18 +155,19 @@ def cached_risk_labels(
 
     del model_cfg
     sources = [r.source for r in records]
-    key = json.dumps(
-        {
-            'sources': sources,
-            'stride': cfg.label_stride,
-            'seed': cfg.seed,
-            'max_risk': cfg.max_risk_per_frame,
-            'h': timing.horizon,
-            'hs': timing.horizon_stride,
-            'exact': bool(getattr(cfg, 'exact_labels', False)),
-        },
-        sort_keys=True,
-    )
+    margin = float(getattr(cfg, 'feasible_clearance_m', 0.0))
+    fields = {
+        'sources': sources,
+        'stride': cfg.label_stride,
+        'seed': cfg.seed,
+        'max_risk': cfg.max_risk_per_frame,
+        'h': timing.horizon,
+        'hs': timing.horizon_stride,
+        'exact': bool(getattr(cfg, 'exact_labels', False)),
+    }
+    if margin:  # absent at 0, so caches built before the option existed stay valid
+        fields['feasible_clearance_m'] = margin
+    key = json.dumps(fields, sort_keys=True)
     digest = hashlib.sha1(key.encode()).hexdigest()[:12]
     folder = Path(cfg.data[0]) if cfg.data else Path(cfg.out_dir)
     path = folder / f'risk_labels_{digest}.npz'
@@ -172,6 +187,7 @@ def cached_risk_labels(
             cfg.max_risk_per_frame,
             cfg.seed,
             progress=verbose and cfg.progress,
+            feasible_clearance_m=margin,
         )
         labels.save(path)
         if verbose:

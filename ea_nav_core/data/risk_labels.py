@@ -80,21 +80,27 @@ class RiskLabels:
         return (self._traj(gt[0]) if gt else None), risks
 
     def save(self, path: str | Path) -> None:
+        """Write the cache to ``path`` whole: a temporary file, then renamed (a killed build
+        leaves no half-written cache behind)."""
+        import json
+        import os
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        import json
-
-        np.savez_compressed(
-            path,
-            rec=self.rec,
-            step=self.step,
-            is_gt=self.is_gt,
-            waypoints=self.waypoints,
-            distances=self.distances,
-            feasible=self.feasible,
-            sources=np.array(self.sources, dtype=np.str_),
-            info=np.array(json.dumps(self.info, sort_keys=True)),
-        )
+        tmp = path.with_name(path.name + '.tmp')
+        with open(tmp, 'wb') as f:
+            np.savez_compressed(
+                f,
+                rec=self.rec,
+                step=self.step,
+                is_gt=self.is_gt,
+                waypoints=self.waypoints,
+                distances=self.distances,
+                feasible=self.feasible,
+                sources=np.array(self.sources, dtype=np.str_),
+                info=np.array(json.dumps(self.info, sort_keys=True)),
+            )
+        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: str | Path, expected_sources: list[str] | None = None) -> RiskLabels:

@@ -65,6 +65,9 @@ class TrainConfig:
     label_stride: int = 2  # stage 2: label every n-th frame of each episode
     exact_labels: bool = False  # stage 2, simulator episodes: labels from the true boxes
     max_risk_per_frame: int = 4  # cap of augmented risk samples kept per source frame
+    # stage 2: clearance a correction bin's path must keep to be labelled feasible, m
+    # (RiskAugmentConfig.feasible_clearance_m; 0: collision-free, the paper's rule)
+    feasible_clearance_m: float = 0.0
     seed: int = 0
     device: str = 'cpu'
     threads: int = 2  # torch intra-op threads per process
@@ -93,6 +96,10 @@ class TrainConfig:
             raise ValueError(f'train.depth_grid must be >= 0, got {self.depth_grid}')
         if not self.data and not self.bags:
             raise ValueError('train needs data: give --data DIR (simulator episodes) or --bags')
+        if not self.feasible_clearance_m >= 0.0:
+            raise ValueError(
+                f'train.feasible_clearance_m must be >= 0 m, got {self.feasible_clearance_m}'
+            )
         if self.lr_min > self.lr_max:
             raise ValueError(
                 f'train.lr_min ({self.lr_min}) must not exceed lr_max ({self.lr_max})'
@@ -113,4 +120,6 @@ class TrainConfig:
                 skip.add(name)
         if values['distance_near_gain'] is None:  # joined later too
             skip.add('distance_near_gain')
+        if not values['feasible_clearance_m']:
+            skip.add('feasible_clearance_m')
         return {k: v for k, v in values.items() if k not in skip}

@@ -16,6 +16,12 @@ training steps resume from their own ``state.safetensors``):
    the same data, labels from the simulator's exact geometry (``data.exact_labels``).
 5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``).
 
+Continuing a trained model (``init_checkpoint`` with ``first_round``): steps 2-3 start from that
+checkpoint instead of stage 1 and run only rounds ``first_round`` .. ``dagger_rounds``, with the
+seeds and betas of those round numbers, and their BC sees the expert data and those rounds
+(the earlier rounds' data belong to the run that made the checkpoint). Stage 2 and tau follow
+as above (the model card says which checkpoints were made this way).
+
 Everything random is seeded from ``seed``; the log ``rebuild_log.json`` records the wall time
 and the result of every step. The evaluation is a separate command (``ea-nav eval``), run on
 held-out worlds (see the model card).
@@ -60,13 +66,26 @@ class RebuildConfig:
     dagger_episodes: int = 200
     dagger_beta0: float = 0.5
     dagger_steps: int = 800
-    dagger_lr_max: float = 5e-4  # rounds continue a trained model: half the stage 1 peak
+    # peak lr of each round's BC (cosine to a tenth of it). 1e-3, the stage 1 peak, is what the
+    # shipped rounds 1-4 ran with (the field was not wired before 2026-12-20; the model card
+    # then said 5e-4)
+    dagger_lr_max: float = 1e-3
     # world kinds the DAgger rollouts draw from (default: the expert data's mix)
     dagger_kinds: list[str] = field(default_factory=lambda: list(KIND_MIX))
+    # bodies the DAgger rollouts draw from (default: the expert data's mix)
+    dagger_robots: list[str] = field(default_factory=lambda: list(ROBOT_MIX))
+    # continue from a trained checkpoint instead of stage 1: the DAgger rounds first_round ..
+    # dagger_rounds start from it (their seeds and betas are those of their round numbers), and
+    # their BC runs on the expert data and those rounds only (model card, "r5")
+    init_checkpoint: str = ''
+    first_round: int = 1
     stage2_steps: int = 800
     # stage 2 weighs errors near obstacles up (EANavConfig.distance_near_gain); 0: the plain
     # Huber of the shipped model. 3 was tried (model card, "Tried and not shipped")
     distance_near_gain: float = 0.0
+    # stage 2: a correction bin is labelled feasible only with this clearance, m (0: the
+    # shipped rule, collision-free; TrainConfig.feasible_clearance_m)
+    feasible_clearance_m: float = 0.0
     label_stride: int = 10
     val_episodes: int = 24
     hindsight_prob: float = 0.3
@@ -176,14 +195,24 @@ def rebuild(cfg: RebuildConfig) -> Path:
     _log(out, 'data', {'episodes': cfg.expert_episodes, 'wall_s': time.perf_counter() - t0},
          did_work=not had)  # fmt: skip
 
-    t0 = time.perf_counter()
-    had = _trained(out / 'stage1')
-    ckpt = _train(cfg, 'pretrain', out / 'stage1', [str(expert)], cfg.stage1_steps)
-    _log(out, 'stage1', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
-         did_work=not had)  # fmt: skip
+    if cfg.init_checkpoint:
+        if not Path(cfg.init_checkpoint).is_file():
+            raise FileNotFoundError(f'init_checkpoint {cfg.init_checkpoint!r} does not exist')
+        if not 1 <= cfg.first_round <= cfg.dagger_rounds:
+            raise ValueError(
+                f'first_round must be in 1..dagger_rounds ({cfg.dagger_rounds}) with '
+                f'init_checkpoint, got {cfg.first_round}'
+            )
+        ckpt = cfg.init_checkpoint
+    else:
+        t0 = time.perf_counter()
+        had = _trained(out / 'stage1')
+        ckpt = _train(cfg, 'pretrain', out / 'stage1', [str(expert)], cfg.stage1_steps)
+        _log(out, 'stage1', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
+             did_work=not had)  # fmt: skip
 
     data = [str(expert)]
-    for r in range(1, cfg.dagger_rounds + 1):
+    for r in range(cfg.first_round if cfg.init_checkpoint else 1, cfg.dagger_rounds + 1):
         t0 = time.perf_counter()
         beta = cfg.dagger_beta0 / 2 ** (r - 1)
         round_dir = out / 'data' / f'dagger_{r}'
@@ -192,7 +221,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
             round_dir,
             cfg.dagger_episodes,
             tuple(cfg.dagger_kinds),
-            ROBOT_MIX,
+            tuple(cfg.dagger_robots),
             seed=1000 * r + cfg.seed,
             beta=beta,
             workers=cfg.workers,
@@ -200,7 +229,16 @@ def rebuild(cfg: RebuildConfig) -> Path:
         )
         data.append(str(round_dir))
         had = _trained(out / f'dagger_{r}') and counts['new'] == 0
-        ckpt = _train(cfg, 'pretrain', out / f'dagger_{r}', data, cfg.dagger_steps, init_from=ckpt)
+        ckpt = _train(
+            cfg,
+            'pretrain',
+            out / f'dagger_{r}',
+            data,
+            cfg.dagger_steps,
+            init_from=ckpt,
+            lr_max=cfg.dagger_lr_max,
+            lr_min=cfg.dagger_lr_max / 10,
+        )
         info = {'beta': beta, 'rollouts': counts, 'checkpoint': ckpt,
                 'wall_s': time.perf_counter() - t0}  # fmt: skip
         if (
@@ -221,6 +259,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
         exact_labels=True,
         label_stride=cfg.label_stride,
         distance_near_gain=cfg.distance_near_gain,
+        feasible_clearance_m=cfg.feasible_clearance_m,
     )
     _log(out, 'stage2', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
          did_work=not had)  # fmt: skip
