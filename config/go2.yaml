@@ -41,6 +41,9 @@ ea_nav:
     sensor_timeout: 0.4
     # Distance to the goal [m] at which the robot stops and reports the goal reached.
     goal_tolerance: 0.3
+    # Within this distance of the goal [m] a plan with no predicted risk becomes the arc through
+    # the goal (the learned plan under-turns at close range); risky plans keep the gate; 0: off.
+    goal_capture_radius: 0.6
     # Publish geometry_msgs/TwistStamped (Nav2 Jazzy style) instead of Twist on cmd_vel.
     cmd_vel_stamped: false
     # Take RGB from camera/color/image_raw/compressed (jpeg/png) instead of the raw image.

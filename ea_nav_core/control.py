@@ -31,8 +31,21 @@ blocked            WARN   (0, w)        ``plan.stopped``: risky, no feasible cor
                                         the plan's turn in place
 correcting         OK     plan.cmd      risky plan, rotated by ``plan.correction_deg``
 risky              OK     plan.cmd      risky plan, not corrected (``use_correction`` off)
+approaching_goal   OK     arc to goal   not risky and the goal within
+                                        ``goal_capture_radius_m`` (``approach_command``)
 driving            OK     plan.cmd      otherwise
 =================  =====  ============  ======================================================
+
+Goal capture (``approaching_goal``): the learned plan under-turns toward a goal that is close and
+off to the side (a goal 1.2 m away at 45 deg gives a plan heading of 11-14 deg where the expert
+turns 17-35 deg), so a body can circle the goal just outside the tolerance until it times out
+(measured: the TurtleBot 4 x2 in the demo's gap world orbits at 0.29-0.63 m for 150 s). Inside
+the capture radius, when Spatial Perception sees no risk, the command is the circular arc through
+the goal point (curvature 2 y / d^2, the pure-pursuit arc with the goal as its look-ahead point)
+at the plan's speed (at least a quarter of ``max_linear_speed``), slowed so that |w| stays within
+``max_angular_speed``; a goal more than 60 deg off the heading is turned to in place. Risky plans
+are never overridden: the correction gate keeps them. ``goal_capture_radius_m = 0`` turns
+capture off (the plan alone, as before 2026-12-20).
 
 Every command is finite and clamped once, here, to +-``max_linear_speed`` and
 +-``max_angular_speed``. The node adds one state of its own, ``watchdog_stop`` (a tick that
@@ -48,10 +61,12 @@ from enum import IntEnum, StrEnum
 from typing import Any
 
 __all__ = [
+    'DEFAULT_GOAL_CAPTURE_RADIUS_M',
     'DEFAULT_GOAL_TOLERANCE_M',
     'DEFAULT_RISK_THRESHOLD_M',
     'ControlDecision',
     'ControlSettings',
+    'approach_command',
     'InputState',
     'Level',
     'State',
@@ -64,6 +79,10 @@ __all__ = [
 
 DEFAULT_GOAL_TOLERANCE_M = 0.25  # the node's goal_tolerance and the simulator's arrival radius
 DEFAULT_RISK_THRESHOLD_M = 0.5  # the paper's delta_s
+# goal capture radius (module docstring): the demo's large body orbits at 0.29-0.63 m
+DEFAULT_GOAL_CAPTURE_RADIUS_M = 0.6
+CAPTURE_TURN_IN_PLACE_RAD = math.radians(60.0)  # goal further off the heading: turn in place
+CAPTURE_MIN_SPEED_FRACTION = 0.25  # of max_linear_speed: a plan that slows to 0 still arrives
 
 
 class Level(IntEnum):
@@ -85,6 +104,7 @@ class State(StrEnum):
     BLOCKED = 'blocked'
     CORRECTING = 'correcting'
     RISKY = 'risky'
+    APPROACHING = 'approaching_goal'
     DRIVING = 'driving'
 
 
@@ -101,6 +121,8 @@ class ControlSettings:
     # 'full': risky plans are rotated by the correction; 'stop_only' (an evaluation ablation):
     # never rotated, every risky plan is a stop turn (``Policy.step``'s ``correction_mode``)
     correction_mode: str = 'full'
+    # m, >= 0: inside it a plan without risk is replaced by the arc to the goal (0: never)
+    goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M
 
     def __post_init__(self) -> None:
         for name in ('max_linear_speed', 'max_angular_speed'):
@@ -110,6 +132,11 @@ class ControlSettings:
         if not (math.isfinite(self.goal_tolerance_m) and self.goal_tolerance_m >= 0):
             raise ValueError(
                 f'goal_tolerance_m must be finite and >= 0, got {self.goal_tolerance_m!r}'
+            )
+        if not (math.isfinite(self.goal_capture_radius_m) and self.goal_capture_radius_m >= 0):
+            raise ValueError(
+                'goal_capture_radius_m must be finite and >= 0, got '
+                f'{self.goal_capture_radius_m!r}'
             )
         if not math.isfinite(self.risk_threshold_m):
             raise ValueError(f'risk_threshold_m must be finite, got {self.risk_threshold_m!r}')
@@ -269,6 +296,43 @@ def from_plan(plan, settings: ControlSettings) -> ControlDecision:
     return ControlDecision((v, w), state, Level.OK, reason)
 
 
+def approach_command(
+    goal_base_xy, v_plan: float, settings: ControlSettings
+) -> tuple[float, float]:
+    """The goal-capture command (module docstring) for the goal (x, y) m in the base frame and the
+    plan's forward speed ``v_plan`` m/s: (0, +-w) to turn in place toward a goal more than 60 deg
+    off the heading, else (v, v * 2 y / d^2) with v = max(v_plan, a quarter of the top speed),
+    capped at the top speed and lowered until |w| <= ``max_angular_speed``."""
+    x, y = (float(c) for c in goal_base_xy)
+    d2 = x * x + y * y
+    v_max, w_max = settings.max_linear_speed, settings.max_angular_speed
+    if abs(math.atan2(y, x)) > CAPTURE_TURN_IN_PLACE_RAD:
+        return 0.0, math.copysign(w_max, y)
+    v = min(max(float(v_plan), CAPTURE_MIN_SPEED_FRACTION * v_max), v_max)
+    kappa = 2.0 * y / d2
+    if abs(kappa) * v > w_max:
+        v = w_max / abs(kappa)
+    return v, _clamp(kappa * v, w_max)
+
+
+def _captured(decision: ControlDecision, goal_base_xy, settings: ControlSettings):
+    """``decision``, or the approach to the goal when it is a plain drive inside the radius."""
+    if decision.state != State.DRIVING:
+        return decision
+    x, y = (float(c) for c in goal_base_xy)
+    distance = math.hypot(x, y)
+    if distance >= settings.goal_capture_radius_m:
+        return decision
+    cmd = approach_command((x, y), decision.cmd[0], settings)
+    return ControlDecision(
+        cmd,
+        State.APPROACHING,
+        Level.OK,
+        f'goal {distance:.2f} m away, within goal_capture_radius '
+        f'{settings.goal_capture_radius_m:.2f} m and no risk: arc to the goal',
+    )
+
+
 def decide(
     plan,
     goal_base_xy,
@@ -278,7 +342,8 @@ def decide(
     policy_error: str | None = None,
 ) -> ControlDecision:
     """The whole decision of a tick: ``precheck``; then ``policy_error`` (why the policy gave no
-    plan) or a missing ``plan`` -> zero, ERROR; else ``from_plan``."""
+    plan) or a missing ``plan`` -> zero, ERROR; else ``from_plan``, a plain drive within
+    ``goal_capture_radius_m`` of the goal replaced by ``approach_command``."""
     early = precheck(goal_base_xy, stale, settings)
     if early is not None:
         return early
@@ -286,7 +351,7 @@ def decide(
         return _zero(State.POLICY_ERROR, Level.ERROR, policy_error)
     if plan is None:
         return _zero(State.POLICY_ERROR, Level.ERROR, 'no plan for this tick; zero velocity')
-    return from_plan(plan, settings)
+    return _captured(from_plan(plan, settings), goal_base_xy, settings)
 
 
 def plan_and_decide(

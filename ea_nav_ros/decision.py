@@ -20,6 +20,7 @@ def control_settings(settings: NodeSettings) -> ControlSettings:
         max_angular_speed=settings.max_angular_speed,
         use_correction=settings.use_correction,
         goal_tolerance_m=settings.goal_tolerance,
+        goal_capture_radius_m=settings.goal_capture_radius,
         risk_threshold_m=settings.risk_threshold,
         correction_threshold=settings.correction_threshold,
     )

@@ -47,7 +47,13 @@ ERROR_NONE = 0
 ERROR_GOAL_TRANSFORMATION = 902  # later Nav2's GOAL_TRANSFORMATION_ERROR
 ERROR_UNKNOWN = 999  # later Nav2's UNKNOWN
 # states in which the robot makes progress or legitimately waits for its policy
-PROGRESS_STATES = {State.DRIVING, State.CORRECTING, State.RISKY, State.HISTORY_FILLING}
+PROGRESS_STATES = {
+    State.DRIVING,
+    State.APPROACHING,
+    State.CORRECTING,
+    State.RISKY,
+    State.HISTORY_FILLING,
+}
 
 
 @dataclass

@@ -27,7 +27,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ea_nav_core.checkpoints import default_checkpoint_path
-from ea_nav_core.control import DEFAULT_GOAL_TOLERANCE_M, DEFAULT_RISK_THRESHOLD_M
+from ea_nav_core.control import (
+    DEFAULT_GOAL_CAPTURE_RADIUS_M,
+    DEFAULT_GOAL_TOLERANCE_M,
+    DEFAULT_RISK_THRESHOLD_M,
+)
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
 from ea_nav_core.inference import INFERENCE_MODES
 from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD  # the one default of tau
@@ -85,6 +89,8 @@ class NodeSettings:
     sync_slop: float  # s
     watchdog_factor: float  # deadline = watchdog_factor / control_rate_hz
     inference: str = 'reference'  # Policy inference path (ea_nav_core.inference.INFERENCE_MODES)
+    # m: inside it a plan without risk becomes the arc to the goal (ea_nav_core.control); 0: off
+    goal_capture_radius: float = DEFAULT_GOAL_CAPTURE_RADIUS_M
 
     @property
     def control_period_s(self) -> float:
@@ -185,6 +191,16 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
         'goal_tolerance': (
             DEFAULT_GOAL_TOLERANCE_M,
             _double('Distance to the goal [m] at which it counts as reached.', 0.01, 100.0),
+        ),
+        'goal_capture_radius': (
+            DEFAULT_GOAL_CAPTURE_RADIUS_M,
+            _double(
+                'Within this distance of the goal [m] a plan with no predicted risk is replaced '
+                'by the arc through the goal (the learned plan under-turns at close range); '
+                '0 turns it off.',
+                0.0,
+                10.0,
+            ),
         ),
         'cmd_vel_stamped': (
             False,
@@ -391,6 +407,7 @@ def settings_from_values(values: dict[str, Any]) -> NodeSettings:
         device=device,
         sensor_timeout=float(values['sensor_timeout']),
         goal_tolerance=float(values['goal_tolerance']),
+        goal_capture_radius=float(values['goal_capture_radius']),
         goal=_goal_tuple(values['goal']),
         cmd_vel_stamped=bool(values['cmd_vel_stamped']),
         rgb_compressed=bool(values['rgb_compressed']),
@@ -408,6 +425,7 @@ _RUNTIME_FIELDS = {
     'use_correction',
     'sensor_timeout',
     'goal_tolerance',
+    'goal_capture_radius',
     'sync_slop',
     'watchdog_factor',
 }

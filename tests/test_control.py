@@ -15,6 +15,7 @@ from ea_nav_core.control import (
     InputState,
     Level,
     State,
+    approach_command,
     decide,
     from_plan,
     plan_and_decide,
@@ -24,6 +25,7 @@ from ea_nav_core.control import (
 from ea_nav_core.policy import Plan
 
 LIMITS = ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5)
+NO_CAPTURE = ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5, goal_capture_radius_m=0)
 FAR = np.array([3.0, 0.0], np.float32)  # a goal 3 m ahead, base frame
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -95,7 +97,7 @@ def test_goal_within_tolerance_is_reached():
     assert (d.cmd, d.state, d.level) == ((0.0, 0.0), State.GOAL_REACHED, Level.OK)
     assert d.reason.startswith('goal reached: 0.224 m <= goal_tolerance 0.250 m')
     assert precheck((0.2, 0.2), [], LIMITS) is None
-    assert decide(make_plan((0.2, 0.1)), (0.2, 0.2), [], LIMITS).state == State.DRIVING
+    assert decide(make_plan((0.2, 0.1)), (0.2, 0.2), [], NO_CAPTURE).state == State.DRIVING
 
 
 def test_non_finite_goal_is_an_error():
@@ -186,6 +188,72 @@ def test_settings_are_checked():
         ControlSettings(max_linear_speed=1.0, max_angular_speed=math.nan)
     with pytest.raises(ValueError, match='goal_tolerance_m'):
         ControlSettings(max_linear_speed=1.0, max_angular_speed=1.0, goal_tolerance_m=-1.0)
+    with pytest.raises(ValueError, match='goal_capture_radius_m'):
+        ControlSettings(max_linear_speed=1.0, max_angular_speed=1.0, goal_capture_radius_m=-0.1)
+
+
+# ------------------------------------------------------------------------------ goal capture
+def test_goal_capture_drives_the_arc_through_the_goal_worked_by_hand():
+    # goal (0.4, 0.2): d^2 = 0.2, curvature 2 * 0.2 / 0.2 = 2 /m; the plan's 0.2 m/s -> w 0.4
+    d = decide(make_plan((0.2, -0.3)), (0.4, 0.2), [], LIMITS)
+    assert d.state == State.APPROACHING and d.level == Level.OK
+    assert d.cmd == pytest.approx((0.2, 0.4))
+    assert 'goal_capture_radius 0.60 m' in d.reason
+    # the same plan outside the radius, or with capture off, is driven as planned
+    assert decide(make_plan((0.2, -0.3)), (0.6, 0.2), [], LIMITS).cmd == (0.2, -0.3)
+    assert decide(make_plan((0.2, -0.3)), (0.4, 0.2), [], NO_CAPTURE).cmd == (0.2, -0.3)
+
+
+def test_goal_capture_respects_the_limits_and_turns_in_place_to_a_goal_aside():
+    slow_turn = ControlSettings(max_linear_speed=0.3, max_angular_speed=1.0)
+    # goal (0.2, 0.25), 51 deg: curvature 0.5 / 0.1025 = 4.878 /m; at 0.3 m/s w would be 1.46
+    v, w = approach_command((0.2, 0.25), 0.3, slow_turn)
+    assert w == pytest.approx(1.0) and v == pytest.approx(1.0 / 4.878, rel=1e-3)
+    # more than 60 deg off the heading: turn toward it in place, at the top rate
+    assert approach_command((0.0, -0.4), 0.3, LIMITS) == (0.0, -1.5)
+    assert approach_command((-0.3, 0.1), 0.3, LIMITS) == (0.0, 1.5)
+    # a plan that stops (or backs up) still arrives: at least a quarter of the top speed
+    assert approach_command((0.5, 0.0), 0.0, LIMITS) == (0.075, 0.0)
+    assert approach_command((0.5, 0.0), -0.2, LIMITS) == (0.075, 0.0)
+    assert approach_command((0.5, 0.0), 0.9, LIMITS) == (0.3, 0.0)
+
+
+@pytest.mark.parametrize(
+    'plan',
+    [
+        make_plan((0.2, 0.6), risky=True, correction_deg=-10.0),
+        make_plan((0.2, 0.6), risky=True),
+        make_plan((0.0, 0.6), risky=True, stopped=True),
+    ],
+)
+def test_goal_capture_never_overrides_a_risky_plan(plan):
+    d = decide(plan, (0.4, 0.2), [], LIMITS)
+    assert d.state in (State.CORRECTING, State.RISKY, State.BLOCKED)
+    assert d.cmd == from_plan(plan, LIMITS).cmd
+
+
+def _unicycle_min_distance(settings, goal=(1.5, 0.45), ticks=80, dt=0.1):
+    """A plan that always says straight ahead at 0.3 m/s, integrated as a unicycle."""
+    x = y = yaw = 0.0
+    closest = math.inf
+    for _ in range(ticks):
+        dx, dy = goal[0] - x, goal[1] - y
+        gb = (math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy)
+        closest = min(closest, math.hypot(*gb))
+        d = decide(make_plan((0.3, 0.0)), gb, [], settings)
+        if d.state == State.GOAL_REACHED:
+            break
+        v, w = d.cmd
+        x, y, yaw = x + v * math.cos(yaw) * dt, y + v * math.sin(yaw) * dt, yaw + w * dt
+    return closest, d.state
+
+
+def test_goal_capture_turns_a_plan_that_passes_the_goal_into_an_arrival():
+    # straight ahead passes 0.45 m beside the goal, outside the 0.25 m tolerance, for ever
+    closest, state = _unicycle_min_distance(NO_CAPTURE)
+    assert closest == pytest.approx(0.45, abs=0.02) and state == State.DRIVING
+    closest, state = _unicycle_min_distance(LIMITS)
+    assert state == State.GOAL_REACHED and closest <= 0.25
 
 
 # ------------------------------------------------------------------------------ node == evaluation
@@ -259,10 +327,11 @@ def test_node_and_evaluation_send_the_same_commands_for_the_same_plans():
         make_plan((0.1, 3.0), risky=True, correction_deg=15.0),  # w clamped to 1.9 rad/s
         make_plan((math.nan, 0.2)),  # non-finite -> zero, ERROR
         make_plan((0.25, -0.2)),
+        make_plan((0.2, -0.3)),  # goal 0.5 m ahead: captured, the arc is straight at 0.2 m/s
     ]
     ticks = [(FAR, 0.1 * i) for i in range(5)]
     ticks += [((0.1, 0.05), 0.5)]  # goal reached: no step on either side
-    ticks += [((2.0, 1.0), 0.6)]
+    ticks += [((2.0, 1.0), 0.6), ((0.5, 0.0), 0.7)]
     node_out, eval_out, node_policy, eval_policy = _run_both(lambda: ScriptedPolicy(script), ticks)
     expected = [
         ((0.0, 0.0), 'history_filling'),
@@ -272,13 +341,14 @@ def test_node_and_evaluation_send_the_same_commands_for_the_same_plans():
         ((0.0, 0.0), 'policy_error'),
         ((0.0, 0.0), 'goal_reached'),
         ((0.25, -0.2), 'driving'),
+        ((0.2, 0.0), 'approaching_goal'),
     ]
     assert [(d.cmd, d.state) for d in node_out] == expected
     assert [cmd for cmd, _ in eval_out] == [d.cmd for d in node_out]
     assert [d for _, d in eval_out] == node_out  # same state, level and reason too
     # both asked the policy the same questions; tau: the node passes its parameter (default:
     # the policy's own), the evaluation None (the policy's own)
-    assert len(node_policy.calls) == len(eval_policy.calls) == 6
+    assert len(node_policy.calls) == len(eval_policy.calls) == 7
     for node_call, eval_call in zip(node_policy.calls, eval_policy.calls, strict=True):
         node_kw, eval_kw = dict(node_call[-1]), dict(eval_call[-1])
         assert node_kw.pop('correction_threshold') == ScriptedPolicy.correction_threshold

@@ -15,6 +15,8 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
 - ``ours_stoponly``: ours, risky plans always stop and turn in place, never rotated by the
   correction head (``Policy.step(correction_mode='stop_only')``);
 - ``ours_nocorr``: ours, ``use_correction`` off (risky plans are driven as predicted);
+- ``ours_nocapture``: ours with correction, goal capture off (``goal_capture_radius_m`` 0: the
+  plan is driven up to the goal; ``ea_nav_core.control``);
 - ``ours_notoken``: the token-free model with correction (only with ``no_token_checkpoint``);
 - ``reactive``: the depth-only reactive baseline;
 - ``expert``: the privileged expert (true map and pose), the upper bound.
@@ -29,7 +31,15 @@ from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
 __all__ = ['EvalConfig', 'EXPERIMENTS', 'METHODS', 'LABEL_SOURCES']
 
 EXPERIMENTS = ('perception', 'correction', 'navigation', 'embodiment', 'pretrain')
-METHODS = ('ours_corr', 'ours_stoponly', 'ours_nocorr', 'ours_notoken', 'reactive', 'expert')
+METHODS = (
+    'ours_corr',
+    'ours_stoponly',
+    'ours_nocorr',
+    'ours_nocapture',
+    'ours_notoken',
+    'reactive',
+    'expert',
+)
 LABEL_SOURCES = ('exact', 'depth')  # Tables 2-3 test labels: simulator boxes, or depth fusion
 
 

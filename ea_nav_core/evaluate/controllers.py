@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ea_nav_core.control import (
+    DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_GOAL_TOLERANCE_M,
     ControlDecision,
     ControlSettings,
@@ -66,6 +67,7 @@ class PolicyController:
         *,
         goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M,
         correction_mode: str = 'full',
+        goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M,
     ):
         self.policy = policy
         self.profile = profile
@@ -77,6 +79,7 @@ class PolicyController:
             use_correction=use_correction,
             goal_tolerance_m=goal_tolerance_m,
             correction_mode=correction_mode,
+            goal_capture_radius_m=goal_capture_radius_m,
         )
         self.last_plan = None
         self.last_decision: ControlDecision | None = None

@@ -43,6 +43,7 @@ NAV_METHODS = {
     'ours_corr': 'Ours (w/ corr)',
     'ours_stoponly': 'Ours (stop-turn only)',
     'ours_nocorr': 'Ours (w/o corr)',
+    'ours_nocapture': 'Ours (w/ corr, w/o goal capture)',
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
     'reactive': 'Depth-only reactive',
     'expert': 'Privileged expert (upper bound)',
@@ -267,6 +268,7 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
         ('ours_corr', 'ours_stoponly', "the correction head's own effect"),
         ('ours_stoponly', 'ours_nocorr', "the stop turn's effect"),
         ('ours_corr', 'ours_nocorr', "correction + stop turn together (the paper's ablation)"),
+        ('ours_corr', 'ours_nocapture', "goal capture's own effect"),
     ]
     effects: dict = {}
     for a, b, what in pairs:

@@ -18,6 +18,8 @@ import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from ea_nav_core.control import DEFAULT_GOAL_CAPTURE_RADIUS_M
+
 __all__ = [
     'PolicySpec',
     'EpisodeJob',
@@ -37,6 +39,7 @@ class PolicySpec:
     tau: float
     use_correction: bool
     correction_mode: str = 'full'  # 'full' | 'stop_only' (``Policy.step``)
+    goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M  # ``ea_nav_core.control``
 
 
 @dataclass(frozen=True)
@@ -116,7 +119,12 @@ def make_controller(method: str, profile, world, image_size: int):
         raise KeyError(f'method {method!r} has no policy spec in this worker')
     policy = _STATE['policies'][(spec.checkpoint, float(spec.tau))]
     return PolicyController(
-        policy, profile, spec.use_correction, method, correction_mode=spec.correction_mode
+        policy,
+        profile,
+        spec.use_correction,
+        method,
+        correction_mode=spec.correction_mode,
+        goal_capture_radius_m=spec.goal_capture_radius_m,
     )
 
 
