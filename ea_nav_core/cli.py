@@ -147,6 +147,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         report=args.report,
         closed_loop_episodes=args.closed_loop_episodes,
         closed_loop_kinds=tuple(args.closed_loop_kinds),
+        labels=args.labels,
     )
     best = next(r for r in sweep.rows if r['tau'] == sweep.tau)
     print(
@@ -236,6 +237,13 @@ def build_parser() -> argparse.ArgumentParser:
         help='validation worlds per kind for the closed-loop choice (0: offline criterion)',
     )
     cal.add_argument('--closed-loop-kinds', nargs='+', default=['hard', 'indoor'])
+    cal.add_argument(
+        '--labels',
+        choices=('auto', 'exact', 'depth'),
+        default='auto',
+        help="feasible-bin labels: the simulator's boxes (exact), the depth labeller, or auto "
+        '(exact when every episode has its obstacles)',
+    )
     cal.add_argument('--threads', type=int, default=1, help='torch intra-op threads')
     cal.set_defaults(func=_calibrate)
     return parser

@@ -66,6 +66,15 @@ from msg_adapters.stamps import NS_PER_S
 
 __all__ = ['BodyRun', 'main', 'parse_seeds', 'plot_routes', 'run_body', 'seed_totals']
 
+# Sim time per body before the demo calls it a timeout. On gap seed 0 the privileged expert
+# needs 19.1 s through the gap (x1 TurtleBot 4) and 30.4 s by the detour (x2); the r4 policy
+# took 22.6 s (x1) and, for x2, first tried the gap, corrected and stop-turned in front of it,
+# then took the detour and arrived after 86.7 s (closed loop, ``ea_nav_core.evaluate``). 75 s
+# cut that run off; 120 s (about 4x the expert) leaves room without hiding a stuck body for
+# long. The evaluation's own limit (``closed_loop.step_limit``: 2x the straight-line time at
+# top speed + 10 s, 47 s here) is stricter, and it is what the tables count.
+DEFAULT_MAX_SIM_S = 120.0
+
 # topic -> (owning node, QoS) of what the monitor records, under topics.bag_name
 _RECORDED = {
     topics.TOPIC_RGB: (topics.NODE_NAME, 'sensor'),
@@ -403,7 +412,10 @@ def _parser() -> argparse.ArgumentParser:
         help='policy checkpoint (.safetensors; default: the shipped one)',
     )
     parser.add_argument(
-        '--max-seconds', type=float, default=75.0, help='sim time limit per episode [s]'
+        '--max-seconds',
+        type=float,
+        default=DEFAULT_MAX_SIM_S,
+        help=f'sim time limit per episode [s] (default {DEFAULT_MAX_SIM_S:g})',
     )
     parser.add_argument(
         '--max-wall-seconds', type=float, default=120.0, help='wall time limit per episode [s]'

@@ -33,6 +33,7 @@ from ea_nav_core.evaluate.parallel import (
     run_episode_job,
 )
 from ea_nav_core.evaluate.run import run_evaluation
+from ea_nav_core.model.checkpoint import read_metadata
 from ea_nav_core.policy import Policy
 from ea_nav_core.sim.catalogue import body_sizes
 from ea_nav_core.sim.worlds import make_world
@@ -124,6 +125,8 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         '## `turtlebot4`',
         '## `go2`',
         "the correction head's own effect",
+        'w/o goal capture',
+        "goal capture's own effect",
         'Wilson 95 %',
         '[0.0, 79.3]',  # 0 of 1 episode: the Wilson interval, not a bare 0 %
         'Stop-turn ticks',
@@ -142,6 +145,7 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'ours_corr',
         'ours_stoponly',
         'ours_nocorr',
+        'ours_nocapture',
         'ours_notoken',
         'expert',
         'reactive',
@@ -173,6 +177,22 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         risk_threshold=5.0,  # one short easy episode has no sample under 0.5 m: take them all
     )
     assert sweep.tau in TAU_GRID and sweep.n_samples > 0
+    # simulated episodes carry their boxes: 'auto' labels from the exact geometry
+    meta = json.loads(read_metadata(calibrated)['correction_threshold_data'])
+    assert meta['labels'] == 'exact'
+    depth = calibrate_checkpoint(
+        checkpoints['noaug'],
+        [str(out / '_heldout')],
+        tmp_path / 'calibrated_depth.safetensors',
+        frame_stride=10,
+        risk_threshold=5.0,
+        labels='depth',
+    )
+    assert [r['CSR'] for r in depth.rows] != [r['CSR'] for r in sweep.rows]
+    with pytest.raises(ValueError, match='labels'):
+        calibrate_checkpoint(
+            checkpoints['noaug'], [str(out / '_heldout')], calibrated, labels='boxes'
+        )
     policy = Policy.load(calibrated)
     assert policy.correction_threshold == sweep.tau
     before = Policy.load(checkpoints['noaug']).model.state_dict()

@@ -1,7 +1,9 @@
 """Calibrating tau (the correction feasibility threshold) on a validation split.
 
 The validation episodes are labelled exactly as the offline test set (``offline.py``: every
-``frame_stride``-th frame, the five square sizes, recorded plan + up to 4 risk trajectories),
+``frame_stride``-th frame, the five square sizes, recorded plan + up to 4 risk trajectories;
+``labels='auto'``, the default, takes the simulator's exact box geometry when every episode
+carries its obstacles, as Tables 2-3 do, and the depth-fusion labeller otherwise, e.g. bags),
 the model predicts p_corr for the high-risk samples (label min distance < ``risk_threshold``),
 and every tau of a grid is scored with ``metrics.correction_metrics`` pooled over the sizes.
 
@@ -43,6 +45,10 @@ __all__ = ['TAU_GRID', 'TauSweep', 'choose_tau', 'calibrate_checkpoint']
 TAU_GRID = tuple(round(0.05 * i, 2) for i in range(1, 20))  # 0.05 .. 0.95
 CLOSED_LOOP_TAUS = (0.3, 0.5, 0.7)  # closed-loop candidates besides the offline choice
 CLOSED_LOOP_SEED0 = 700_000
+_LABEL_WORDS = {
+    'exact': "the simulator's exact box geometry",
+    'depth': 'the depth image (depth-fusion labeller)',
+}
 
 
 @dataclass(frozen=True)
@@ -134,11 +140,18 @@ def calibrate_checkpoint(
     report: str | Path | None = None,
     closed_loop_episodes: int = 0,
     closed_loop_kinds: tuple[str, ...] = ('hard', 'indoor'),
+    labels: str = 'auto',
 ) -> TauSweep:
     """Choose tau for ``checkpoint`` on the episodes under ``val_data`` and write the
     checkpoint (same weights, metadata plus ``correction_threshold``) to ``out`` (default: in
     place). Episodes whose world seed appears in ``exclude_data`` (the training sets) are
-    dropped; none left raises ``ValueError``."""
+    dropped; none left raises ``ValueError``. ``labels``: ``'exact'``, ``'depth'`` or
+    ``'auto'`` (exact when every episode has its obstacles; see the module docstring).
+
+    Why exact by default: against depth-fusion labels the sweep's CSR is flat (8-11 % for
+    every tau on the 24 validation episodes of ``ea-nav rebuild``, for the shipped model and
+    for two retrained ones), so the chosen tau was noise (0.75, 0.3, 0.05); against the exact
+    geometry the same head scores 70-90 % (Table 3) and the curve has a shape."""
     from ea_nav_core.data.samples import model_timing
     from ea_nav_core.evaluate.offline import build_test_set, predict_test_set
     from ea_nav_core.model.checkpoint import load_checkpoint, save_checkpoint
@@ -149,8 +162,11 @@ def calibrate_checkpoint(
         raise ValueError(f'calibrate.frame_stride must be >= 1, got {frame_stride}')
     model = load_checkpoint(checkpoint)
     records, exclude = _validation_records(val_data, exclude_data)
+    labels = _label_source(labels, records)
     timing = model_timing(model.cfg, CONTROL_DT_S)
-    test = build_test_set(records, timing, square_sizes(size_base), frame_stride, seed)
+    test = build_test_set(
+        records, timing, square_sizes(size_base), frame_stride, seed, labels=labels
+    )
     _, p_corr = predict_test_set(model, records, timing, test)
     risky = test.dist.min(axis=1) < risk_threshold
     sweep = choose_tau(p_corr[risky], test.feasible[risky], max_mda_deg=max_mda_deg)
@@ -162,6 +178,7 @@ def calibrate_checkpoint(
         'val_data': [str(v) for v in val_data],
         'episodes': len(records),
         'frame_stride': frame_stride,
+        'labels': labels,
         'high_risk_samples': sweep.n_samples,
         'risk_threshold': risk_threshold,
         'offline_tau': sweep.offline_tau if sweep.offline_tau is not None else sweep.tau,
@@ -169,8 +186,17 @@ def calibrate_checkpoint(
     }
     save_checkpoint(model, out or checkpoint, _calibrated_metadata(checkpoint, sweep, data))
     if report is not None:
-        _write_report(report, checkpoint, val_data, len(records), sweep)
+        _write_report(report, checkpoint, val_data, len(records), sweep, labels)
     return sweep
+
+
+def _label_source(labels: str, records) -> str:
+    """``labels`` resolved: ``'auto'`` is ``'exact'`` when every record has its obstacles."""
+    if labels not in ('auto', 'exact', 'depth'):
+        raise ValueError(f"calibrate labels must be 'auto', 'exact' or 'depth', got {labels!r}")
+    if labels != 'auto':
+        return labels
+    return 'exact' if all(r.obstacles is not None for r in records) else 'depth'
 
 
 def _validation_records(val_data: list[str], exclude_data: list[str] | None):
@@ -218,7 +244,9 @@ def _calibrated_metadata(checkpoint, sweep: TauSweep, data: dict) -> dict:
     return extra
 
 
-def _write_report(path, checkpoint, val_data, n_episodes: int, sweep: TauSweep) -> Path:
+def _write_report(
+    path, checkpoint, val_data, n_episodes: int, sweep: TauSweep, labels: str
+) -> Path:
     from ea_nav_core.evaluate.report import fmt, fmt_pct, markdown_table, write_markdown
 
     rows = [
@@ -239,7 +267,8 @@ def _write_report(path, checkpoint, val_data, n_episodes: int, sweep: TauSweep) 
         [
             f'Checkpoint `{checkpoint}`; validation episodes `{" ".join(map(str, val_data))}` '
             f'({n_episodes} episodes, not trained on, not the held-out test set); '
-            f'{sweep.n_samples} high-risk samples pooled over the five sizes S..L. '
+            f'{sweep.n_samples} high-risk samples pooled over the five sizes S..L, labelled '
+            f'from {_LABEL_WORDS[labels]}. '
             f'Criterion: {sweep.criterion}. Chosen tau = **{sweep.tau:g}**. "Decoded": share '
             'of samples with some bin above tau (the rest stop and turn in place).',
             markdown_table(['tau', 'CSR (%)', 'MDA (deg)', 'IoU_bin (%)', 'Decoded (%)'], rows),

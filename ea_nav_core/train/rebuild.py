@@ -14,7 +14,8 @@ training steps resume from their own ``state.safetensors``):
    then BC continues from that checkpoint on the expert data plus every round so far.
 4. ``stage2``: Spatial Perception and Risk-Aware Correction (``finetune``, encoders frozen), on
    the same data, labels from the simulator's exact geometry (``data.exact_labels``).
-5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``).
+5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``),
+   feasible bins labelled from the exact geometry (until 2026-12-20 from the depth labeller).
 
 Continuing a trained model (``init_checkpoint`` with ``first_round``): steps 2-3 start from that
 checkpoint instead of stage 1 and run only rounds ``first_round`` .. ``dagger_rounds``, with the
