@@ -252,18 +252,23 @@ def twist_stamped(v: float, w: float, stamp_ns: int, frame_id: str, types=None):
     )
 
 
+def _child_frame_id(value) -> str:
+    """``value`` as a message's child_frame_id; ``AdapterError`` naming the field otherwise."""
+    if not isinstance(value, str):
+        raise AdapterError(f'child_frame_id: expected a string, found {value!r}')
+    return value
+
+
 def transform_stamped(parent: str, child: str, stamp_ns: int, xyz, quaternion_xyzw, types=None):
     """geometry_msgs/TransformStamped ``parent -> child``: translation ``xyz`` [m] and rotation
     ``quaternion_xyzw`` of the child frame in the parent (header.frame_id is the parent)."""
     tx, ty, tz = (_finite(v, 'translation') for v in xyz)
     qx, qy, qz, qw = (_finite(v, 'rotation') for v in quaternion_xyzw)
-    if not isinstance(child, str):
-        raise AdapterError(f'child_frame_id: expected a string, found {type(child).__name__}')
     return new_message(
         types,
         'geometry_msgs/msg/TransformStamped',
         header=_header(types, stamp_ns, parent),
-        child_frame_id=child,
+        child_frame_id=_child_frame_id(child),
         transform=new_message(
             types,
             'geometry_msgs/msg/Transform',
@@ -360,8 +365,7 @@ def odometry(
 
     ``covariance``: 36 values (row-major 6 x 6) for both the pose and the twist; zeros if None.
     """
-    if not isinstance(child_frame_id, str):
-        raise AdapterError(f'child_frame_id: expected a string, found {child_frame_id!r}')
+    child_frame_id = _child_frame_id(child_frame_id)
     cov = np.zeros(36) if covariance is None else np.asarray(covariance, dtype=np.float64)
     if cov.shape != (36,) or not np.all(np.isfinite(cov)):
         raise AdapterError(f'covariance: expected 36 finite numbers, found shape {cov.shape}')
