@@ -78,8 +78,8 @@ def exact_frame_labels(
     them already; ``embodiment``: label for this body instead of the record's own;
     ``feasible_clearance_m``: ``RiskAugmentConfig.feasible_clearance_m``.
     """
-    from ea_nav_core.augment import RiskAugmentConfig, label_trajectory
-    from ea_nav_core.data.risk_build import ALPHA_MAX
+    from ea_nav_core.augment import label_trajectory
+    from ea_nav_core.data.risk_build import label_config
     from ea_nav_core.embodiment import Embodiment
 
     if rec.obstacles is None:
@@ -93,9 +93,7 @@ def exact_frame_labels(
     pose = rec.pose[t].astype(np.float64)
     near = np.hypot(*(outline_xy - pose[:2]).T) < CROP_RADIUS_M
     local = odom_to_base(outline_xy[near], pose)
-    cfg = RiskAugmentConfig(
-        max_risk_samples=max_risk, alpha_max=ALPHA_MAX, feasible_clearance_m=feasible_clearance_m
-    )
+    cfg = label_config(max_risk, feasible_clearance_m)
     return label_trajectory(local, waypoints, body, np.random.default_rng(seed), cfg)
 
 

@@ -27,7 +27,13 @@ from ea_nav_core.data.records import EpisodeRecord
 from ea_nav_core.data.risk_labels import RiskLabels
 from ea_nav_core.data.samples import SampleTiming, plan_waypoints
 
-__all__ = ['build_risk_labels', 'cached_risk_labels', 'collect_labels', 'frame_labels']
+__all__ = [
+    'build_risk_labels',
+    'cached_risk_labels',
+    'collect_labels',
+    'frame_labels',
+    'label_config',
+]
 
 _MIN_PLAN_M = 0.05
 # The augmentation default (1.5) keeps the scaled plan near its recorded length; an expert plan
@@ -35,6 +41,15 @@ _MIN_PLAN_M = 0.05
 # pool has no risk trajectory at all (measured: 0 in 294 frames). The paper samples alpha
 # "around s_d", the scale at which the plan reaches the nearest obstacle, so allow up to 4x.
 ALPHA_MAX = 4.0
+
+
+def label_config(max_risk: int, feasible_clearance_m: float = 0.0):
+    """The ``RiskAugmentConfig`` both labellers use (depth here, boxes in ``exact_labels``)."""
+    from ea_nav_core.augment import RiskAugmentConfig
+
+    return RiskAugmentConfig(
+        max_risk_samples=max_risk, alpha_max=ALPHA_MAX, feasible_clearance_m=feasible_clearance_m
+    )
 
 
 def frame_labels(
@@ -51,7 +66,7 @@ def frame_labels(
     ``embodiment``: label for this body instead of the record's own (evaluation sizes);
     ``feasible_clearance_m``: ``RiskAugmentConfig.feasible_clearance_m``.
     """
-    from ea_nav_core.augment import RiskAugmentConfig, risk_trajectory_augmentation
+    from ea_nav_core.augment import risk_trajectory_augmentation
     from ea_nav_core.embodiment import Embodiment
     from ea_nav_core.pointcloud import CameraMount
 
@@ -64,9 +79,7 @@ def frame_labels(
     mount = CameraMount(
         height_m=rec.camera_height_m, pitch_rad=rec.camera_pitch_rad, x_m=rec.camera_forward_m
     )
-    cfg = RiskAugmentConfig(
-        max_risk_samples=max_risk, alpha_max=ALPHA_MAX, feasible_clearance_m=feasible_clearance_m
-    )
+    cfg = label_config(max_risk, feasible_clearance_m)
     return risk_trajectory_augmentation(
         rec.depth[frames].astype(np.float32),
         rec.intrinsics,

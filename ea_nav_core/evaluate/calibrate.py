@@ -160,6 +160,8 @@ def calibrate_checkpoint(
 
     if frame_stride < 1:
         raise ValueError(f'calibrate.frame_stride must be >= 1, got {frame_stride}')
+    if labels not in ('auto', *_LABEL_WORDS):
+        raise ValueError(f"calibrate labels must be 'auto', 'exact' or 'depth', got {labels!r}")
     model = load_checkpoint(checkpoint)
     records, exclude = _validation_records(val_data, exclude_data)
     labels = _label_source(labels, records)
@@ -192,8 +194,6 @@ def calibrate_checkpoint(
 
 def _label_source(labels: str, records) -> str:
     """``labels`` resolved: ``'auto'`` is ``'exact'`` when every record has its obstacles."""
-    if labels not in ('auto', 'exact', 'depth'):
-        raise ValueError(f"calibrate labels must be 'auto', 'exact' or 'depth', got {labels!r}")
     if labels != 'auto':
         return labels
     return 'exact' if all(r.obstacles is not None for r in records) else 'depth'
