@@ -44,6 +44,14 @@ ea_nav:
     # Within this distance of the goal [m] a plan with no predicted risk becomes the arc through
     # the goal (the learned plan under-turns at close range); risky plans keep the gate; 0: off.
     goal_capture_radius: 0.6
+    # Verified correction: a bin also needs this predicted clearance [m]; negative: the paper's
+    # rule (p > tau alone).
+    correction_min_clearance: 0.1
+    # Forward speed cap near predicted obstacles never drops below this fraction; 1: no cap.
+    risk_speed_floor: 0.2
+    # Check every command against the obstacles seen in depth (needs camera_info).
+    depth_guard: true
+    depth_guard_margin: 0.05
     # Publish geometry_msgs/TwistStamped (Nav2 Jazzy style) instead of Twist on cmd_vel.
     cmd_vel_stamped: false
     # Take RGB from camera/color/image_raw/compressed (jpeg/png) instead of the raw image.

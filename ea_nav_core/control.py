@@ -34,7 +34,23 @@ risky              OK     plan.cmd      risky plan, not corrected (``use_correct
 approaching_goal   OK     arc to goal   not risky and the goal within
                                         ``goal_capture_radius_m`` (``approach_command``)
 driving            OK     plan.cmd      otherwise
+guarded            WARN   guard's cmd   after all the above, the depth guard
+                                        (``ea_nav_core.safety``, ``guarded``) replaced the
+                                        command: it would have come too close to an obstacle
+                                        seen in depth
 =================  =====  ============  ======================================================
+
+Risk speed cap (``risk_speed_floor``, default ``DEFAULT_RISK_SPEED_FLOOR`` = 0.2; None: off):
+the forward speed of a plan is capped at ``max_linear_speed`` x max(floor, min(1, d / delta_s)),
+with d the smallest distance Spatial Perception predicts along the final (possibly corrected)
+plan and delta_s ``risk_threshold_m``. A plan that is clear by delta_s drives at full speed; one
+predicted to touch an obstacle drives at the floor. Why: the Go2 (1 m/s) reached walls within a
+second of the first risky prediction, too fast for a 5 deg correction per tick to matter.
+
+Verified correction (``correction_min_clearance_m``, default
+``DEFAULT_CORRECTION_MIN_CLEARANCE_M`` = 0.1 m; None: the paper's rule) is passed to
+``Policy.step``: a correction bin needs Spatial Perception's predicted clearance along its
+rotated plan as well as p > tau (``ea_nav_core.policy``, "Verified correction").
 
 Goal capture (``approaching_goal``): the learned plan under-turns toward a goal that is close and
 off to the side (a goal 1.2 m away at 45 deg gives a plan heading of 11-14 deg where the expert
@@ -61,7 +77,9 @@ from enum import IntEnum, StrEnum
 from typing import Any
 
 __all__ = [
+    'DEFAULT_CORRECTION_MIN_CLEARANCE_M',
     'DEFAULT_GOAL_CAPTURE_RADIUS_M',
+    'DEFAULT_RISK_SPEED_FLOOR',
     'DEFAULT_GOAL_TOLERANCE_M',
     'DEFAULT_RISK_THRESHOLD_M',
     'ControlDecision',
@@ -72,8 +90,10 @@ __all__ = [
     'State',
     'decide',
     'from_plan',
+    'guarded',
     'plan_and_decide',
     'precheck',
+    'risk_speed_cap',
     'stale_reasons',
 ]
 
@@ -81,6 +101,10 @@ DEFAULT_GOAL_TOLERANCE_M = 0.25  # the node's goal_tolerance and the simulator's
 DEFAULT_RISK_THRESHOLD_M = 0.5  # the paper's delta_s
 # goal capture radius (module docstring): the demo's large body orbits at 0.29-0.63 m
 DEFAULT_GOAL_CAPTURE_RADIUS_M = 0.6
+# verified correction (module docstring): a bin's rotated plan needs this predicted clearance
+DEFAULT_CORRECTION_MIN_CLEARANCE_M = 0.1
+# risk speed cap (module docstring): the forward speed never drops below this fraction of the top
+DEFAULT_RISK_SPEED_FLOOR = 0.2
 CAPTURE_TURN_IN_PLACE_RAD = math.radians(60.0)  # goal further off the heading: turn in place
 CAPTURE_MIN_SPEED_FRACTION = 0.25  # of max_linear_speed: a plan that slows to 0 still arrives
 
@@ -106,6 +130,7 @@ class State(StrEnum):
     RISKY = 'risky'
     APPROACHING = 'approaching_goal'
     DRIVING = 'driving'
+    GUARDED = 'guarded'  # the depth guard (``ea_nav_core.safety``) replaced the command
 
 
 @dataclass(frozen=True)
@@ -123,6 +148,12 @@ class ControlSettings:
     correction_mode: str = 'full'
     # m, >= 0: inside it a plan without risk is replaced by the arc to the goal (0: never)
     goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M
+    # m or None: a correction bin is taken only when Spatial Perception predicts at least this
+    # clearance along its rotated plan (``Policy.step``'s ``correction_min_clearance_m``)
+    correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M
+    # fraction in [0, 1] or None: the forward speed is capped at max_linear_speed x
+    # max(risk_speed_floor, min(1, predicted clearance / risk_threshold_m)) (``risk_speed_cap``)
+    risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
 
     def __post_init__(self) -> None:
         for name in ('max_linear_speed', 'max_angular_speed'):
@@ -143,6 +174,15 @@ class ControlSettings:
         tau = self.correction_threshold
         if tau is not None and not math.isfinite(tau):
             raise ValueError(f'correction_threshold must be finite or None, got {tau!r}')
+        clearance = self.correction_min_clearance_m
+        if clearance is not None and not (math.isfinite(clearance) and clearance >= 0):
+            raise ValueError(
+                f'correction_min_clearance_m must be a finite distance >= 0 m or None (off), '
+                f'got {clearance!r}'
+            )
+        floor = self.risk_speed_floor
+        if floor is not None and not (math.isfinite(floor) and 0.0 <= floor <= 1.0):
+            raise ValueError(f'risk_speed_floor must be in [0, 1] or None, got {floor!r}')
         if self.correction_mode not in ('full', 'stop_only'):
             raise ValueError(
                 f"correction_mode must be 'full' or 'stop_only', got {self.correction_mode!r}"
@@ -160,6 +200,8 @@ class ControlSettings:
         }
         if self.correction_mode != 'full':
             kwargs['correction_mode'] = self.correction_mode
+        if self.correction_min_clearance_m is not None:
+            kwargs['correction_min_clearance_m'] = float(self.correction_min_clearance_m)
         return kwargs
 
 
@@ -278,7 +320,7 @@ def from_plan(plan, settings: ControlSettings) -> ControlDecision:
             'risky plan and no feasible correction bin: no forward motion, turning in place at '
             f'{w:+.2f} rad/s',
         )
-    v = _clamp(v, settings.max_linear_speed)
+    v = _clamp(v, risk_speed_cap(plan, settings))
     if plan.risky and plan.correction_deg is not None:
         state, reason = (
             State.CORRECTING,
@@ -294,6 +336,23 @@ def from_plan(plan, settings: ControlSettings) -> ControlDecision:
     else:
         state, reason = State.DRIVING, 'driving to the goal'
     return ControlDecision((v, w), state, Level.OK, reason)
+
+
+def risk_speed_cap(plan, settings: ControlSettings) -> float:
+    """The largest forward speed for ``plan``: ``max_linear_speed``, lowered in proportion to
+    the final plan's smallest predicted clearance below ``risk_threshold_m`` when
+    ``risk_speed_floor`` is set (never under ``risk_speed_floor`` x ``max_linear_speed``)."""
+    v_max = settings.max_linear_speed
+    floor = settings.risk_speed_floor
+    if floor is None or settings.risk_threshold_m <= 0:
+        return v_max
+    try:
+        d_min = float(min(plan.distances))
+    except (TypeError, ValueError):
+        return v_max
+    if not math.isfinite(d_min):
+        return v_max
+    return v_max * max(floor, min(1.0, d_min / settings.risk_threshold_m))
 
 
 def approach_command(
@@ -352,6 +411,20 @@ def decide(
     if plan is None:
         return _zero(State.POLICY_ERROR, Level.ERROR, 'no plan for this tick; zero velocity')
     return _captured(from_plan(plan, settings), goal_base_xy, settings)
+
+
+def guarded(decision: ControlDecision, guard_result) -> ControlDecision:
+    """``decision`` after the depth guard (``ea_nav_core.safety.DepthGuard.check`` on its
+    command): unchanged when the guard kept the command, else state ``guarded`` (WARN) with the
+    guard's command and the reason of both."""
+    if not guard_result.changed:
+        return decision
+    return ControlDecision(
+        tuple(float(c) for c in guard_result.cmd),
+        State.GUARDED,
+        Level.WARN,
+        f'{guard_result.reason} (was {decision.state}: {decision.reason})',
+    )
 
 
 def plan_and_decide(

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ['BINS_DEG', 'decode_correction', 'rotate_trajectory']
+__all__ = ['BINS_DEG', 'decode_correction', 'rotate_trajectory', 'verified_correction']
 
 # -45, -40, ..., 45 degrees: theta_max = 45, bin interval 5 (paper Sec. 3.2, appendix table).
 BINS_DEG: np.ndarray = np.arange(-45, 46, 5).astype(np.float64)
@@ -29,6 +29,21 @@ def decode_correction(p, tau: float) -> float | None:
         return None
     cost = np.where(feasible, np.abs(BINS_DEG), np.inf)
     return float(BINS_DEG[int(np.argmin(cost))])
+
+
+def verified_correction(p, bin_min_distance_m, tau: float, min_clearance_m: float):
+    """``decode_correction`` over the bins that also clear ``min_clearance_m``: bin i counts
+    only when ``p[i] > tau`` and ``bin_min_distance_m[i]`` (Spatial Perception's smallest
+    predicted distance along the plan rotated by bin i, metres) >= ``min_clearance_m``.
+    ``None`` when no bin passes both."""
+    p = np.asarray(p, dtype=np.float64).reshape(-1)
+    d = np.asarray(bin_min_distance_m, dtype=np.float64).reshape(-1)
+    if d.shape != BINS_DEG.shape:
+        raise ValueError(f'bin distances must have {BINS_DEG.size} bins, got {d.size}')
+    ok = d >= float(min_clearance_m)  # NaN never clears
+    if not ok.any():
+        return None
+    return decode_correction(np.where(ok, p, -np.inf), tau)
 
 
 def rotate_trajectory(waypoints, angle_deg: float, origin=None) -> np.ndarray:

@@ -21,6 +21,19 @@ One ``Policy.step`` (a control tick):
    about twice the correction over ``horizon_dt_s`` (then the plan is replanned next tick).
    ``cmd`` = the first action, each component clamped to +-its limit when one is given.
 
+Verified correction (``correction_min_clearance_m`` set; ``None``, the default here, is the
+paper's rule): the two heads can disagree. Measured on the shipped checkpoint in the Go2's indoor
+worlds: Spatial Perception predicts 0.0-0.1 m along the raw plan for the last second before a
+collision while the correction head calls bin 0 feasible, so the plan stays as it is and the body
+drives into the wall at 0.8-0.9 m/s. With the check, Spatial Perception predicts the distances of
+all 19 rotated plans in one batch, and a bin counts as feasible only when p > tau *and* its
+smallest predicted distance is >= ``correction_min_clearance_m``; the bin is then the smallest
+|angle| among those (``decode_correction`` on the masked p), and its distances are the final
+plan's. No such bin: a stop turn, whose side is that of the bin with the most predicted clearance
+(``clearest_side``; bin 0 falls back to ``stop_turn_side``), so the turn goes where the
+corrections were heading. ``ea_nav_core.control`` sets it for the node and the evaluation
+(``DEFAULT_CORRECTION_MIN_CLEARANCE_M``).
+
 Stop turn (risky, correction on, no bin with p > tau): the final plan keeps every waypoint at
 the origin and v = 0 exactly, and turns in place at ``stop_turn_rate_rad_s`` (default
 ``DEFAULT_STOP_TURN_FRACTION`` = 0.5 of ``max_angular_speed``, or
@@ -62,7 +75,7 @@ import numpy as np
 import torch
 
 from .control import DEFAULT_RISK_THRESHOLD_M
-from .correction import BINS_DEG, decode_correction, rotate_trajectory
+from .correction import BINS_DEG, decode_correction, rotate_trajectory, verified_correction
 from .embodiment import Embodiment
 from .inference import DEFAULT_PREFETCH_INTERVAL_S, INFERENCE_MODES, FramePrefetcher, prepare_model
 from .model import EANav
@@ -154,6 +167,16 @@ def stop_turn_side(feasibility: np.ndarray, goal_y_m: float) -> int:
     return -1 if goal_y_m < 0 else 1
 
 
+def clearest_side(bin_distances: np.ndarray, feasibility: np.ndarray, goal_y_m: float) -> int:
+    """Stop-turn side (+1 left, -1 right) under verified correction: the side of the bin whose
+    rotated plan Spatial Perception predicts the most clearance for (``bin_distances`` (19, H)
+    m); when that is bin 0, the side ``stop_turn_side`` gives."""
+    best = float(BINS_DEG[int(np.argmax(np.asarray(bin_distances).min(axis=1)))])
+    if best == 0.0:
+        return stop_turn_side(feasibility, goal_y_m)
+    return 1 if best > 0 else -1
+
+
 def _check_limit(value, name: str) -> float | None:
     if value is None:
         return None
@@ -172,6 +195,7 @@ class _StepArgs:
     w_max: float | None
     turn_rate: float  # rad/s of a stop turn, within w_max
     margin: float  # m, the stop turn's extra clearance
+    min_clearance: float | None  # m, Spatial Perception's check of each bin; None: none
 
 
 def _check_step_args(
@@ -186,6 +210,7 @@ def _check_step_args(
     stop_turn_rate_rad_s,
     stop_clear_margin_m,
     correction_mode,
+    correction_min_clearance_m=None,
 ) -> _StepArgs:
     """``Policy.step``'s arguments checked (a ``ValueError``/``TypeError`` naming the argument)
     and resolved: tau, the limits, the stop-turn rate and margin."""
@@ -230,7 +255,15 @@ def _check_step_args(
         raise ValueError(
             f'stop_clear_margin_m must be a finite distance >= 0 m, got {stop_clear_margin_m!r}'
         )
-    return _StepArgs(goal, stamp_s, tau, v_max, w_max, turn_rate, margin)
+    min_clearance = correction_min_clearance_m
+    if min_clearance is not None:
+        min_clearance = float(min_clearance)
+        if not math.isfinite(min_clearance):
+            raise ValueError(
+                'correction_min_clearance_m must be a finite distance (m) or None, got '
+                f'{correction_min_clearance_m!r}'
+            )
+    return _StepArgs(goal, stamp_s, tau, v_max, w_max, turn_rate, margin, min_clearance)
 
 
 class Policy:
@@ -439,34 +472,57 @@ class Policy:
         m = torch.from_numpy(embodiment.as_vector()).to(self.device)[None]
         return rgb01, depth, goal_t, m
 
-    def _correct(self, out, raw, m, goal_y_m: float, tau: float, turn_rate: float, mode: str):
+    def _correct(self, out, raw, m, goal_y_m: float, args: _StepArgs, mode: str):
         """Risk-Aware Correction on a risky plan: (waypoints, actions, distances, applied angle
         or None, p_corr, stopped). No feasible bin (or ``mode`` 'stop_only'): a stop turn to the
         side kept since it began; a non-zero bin rotates the whole plan; distances are
-        predicted again for the final plan when it changed. ``raw``: the plan's (waypoints,
-        actions, distances) as float64 arrays."""
+        predicted again for the final plan when it changed. With ``args.min_clearance`` a bin
+        is feasible only when Spatial Perception also predicts at least that clearance along
+        its rotated plan (module docstring, "Verified correction"). ``raw``: the plan's
+        (waypoints, actions, distances) as float64 arrays."""
         raw_wp, raw_act, dist = raw
         wp, act = raw_wp, raw_act
         logits = self.model.predict_feasibility_logits(
             out['context'], out['z_dist'], out['waypoints']
         )
         feas = torch.sigmoid(logits)[0].double().cpu().numpy()
-        angle = decode_correction(feas, tau) if mode == 'full' else None
+        bin_dist = None
+        if mode == 'full' and args.min_clearance is not None:
+            bin_dist = self._bin_distances(out['context'], raw_wp, m)
+            angle = verified_correction(feas, bin_dist.min(axis=1), args.tau, args.min_clearance)
+        else:
+            angle = decode_correction(feas, args.tau) if mode == 'full' else None
         stopped = angle is None
         if stopped:
             if self._stop_side == 0:
-                self._stop_side = stop_turn_side(feas, goal_y_m)
+                self._stop_side = (
+                    stop_turn_side(feas, goal_y_m)
+                    if bin_dist is None
+                    else clearest_side(bin_dist, feas, goal_y_m)
+                )
             wp = np.zeros_like(raw_wp)
             act = np.zeros_like(raw_act)
-            act[:, 1] = self._stop_side * turn_rate
+            act[:, 1] = self._stop_side * args.turn_rate
         elif angle != 0.0:
             wp = rotate_trajectory(raw_wp, angle, origin=(0.0, 0.0))
             act = waypoints_to_actions(torch.from_numpy(wp), self.cfg.horizon_dt_s).numpy()
-        if stopped or angle != 0.0:
+        if bin_dist is not None and not stopped:
+            dist = bin_dist[int(np.flatnonzero(BINS_DEG == angle)[0])]
+        elif stopped or angle != 0.0:
             wp_t = torch.from_numpy(wp.astype(np.float32)).to(self.device)[None]
             dist = self.model.predict_distances(out['context'], wp_t, m)[0][0]
             dist = dist.double().cpu().numpy()
         return wp, act, dist, angle, feas, stopped
+
+    def _bin_distances(self, context, raw_wp: np.ndarray, m) -> np.ndarray:
+        """(19, H) Spatial Perception's distances along the raw plan rotated by each bin, in
+        one batch."""
+        rotated = np.stack([rotate_trajectory(raw_wp, a, origin=(0.0, 0.0)) for a in BINS_DEG])
+        traj = torch.from_numpy(rotated.astype(np.float32)).to(self.device)
+        n = len(BINS_DEG)
+        ctx = context.expand(n, *context.shape[1:])
+        dist = self.model.predict_distances(ctx, traj, m.expand(n, *m.shape[1:]))[0]
+        return dist.double().cpu().numpy()
 
     # --- one tick --------------------------------------------------------------------------
     def step(
@@ -485,6 +541,7 @@ class Policy:
         stop_turn_rate_rad_s: float | None = None,
         stop_clear_margin_m: float = DEFAULT_STOP_CLEAR_MARGIN_M,
         correction_mode: str = 'full',
+        correction_min_clearance_m: float | None = None,
     ) -> Plan:
         """Plan from the current RGB (h, w, 3) uint8, depth (h, w) m (NaN invalid), goal (2,) m
         in the base frame, the robot's embodiment and the frames' sensor stamp (s).
@@ -494,7 +551,10 @@ class Policy:
         ``DEFAULT_STOP_TURN_RATE_RAD_S`` without a limit; ``stop_clear_margin_m`` (>= 0): the
         extra clearance that ends a stop turn (module docstring, "Stop turn").
         ``correction_mode`` (used only when ``use_correction``): ``'full'`` rotates a risky plan
-        by the decoded bin; ``'stop_only'`` never rotates it, every risky plan is a stop turn."""
+        by the decoded bin; ``'stop_only'`` never rotates it, every risky plan is a stop turn.
+        ``correction_min_clearance_m`` (m, 'full' only): a bin also needs Spatial Perception's
+        predicted clearance along its rotated plan (module docstring, "Verified correction");
+        None: p > tau alone."""
         t0 = time.perf_counter()
         args = _check_step_args(
             embodiment,
@@ -508,6 +568,7 @@ class Policy:
             stop_turn_rate_rad_s,
             stop_clear_margin_m,
             correction_mode,
+            correction_min_clearance_m,
         )
         goal, stamp_s = args.goal, args.stamp_s
         rgb01, depth, goal_t, m = self._tensors(rgb, depth_m, goal, embodiment)
@@ -526,13 +587,7 @@ class Policy:
             angle, feas, stopped = None, None, False
             if risky and use_correction:
                 wp, act, dist, angle, feas, stopped = self._correct(
-                    out,
-                    (raw_wp, raw_act, raw_dist),
-                    m,
-                    float(goal[1]),
-                    args.tau,
-                    args.turn_rate,
-                    correction_mode,
+                    out, (raw_wp, raw_act, raw_dist), m, float(goal[1]), args, correction_mode
                 )
         if not stopped:
             self._stop_side = 0

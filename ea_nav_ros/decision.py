@@ -21,6 +21,10 @@ def control_settings(settings: NodeSettings) -> ControlSettings:
         use_correction=settings.use_correction,
         goal_tolerance_m=settings.goal_tolerance,
         goal_capture_radius_m=settings.goal_capture_radius,
+        correction_min_clearance_m=(
+            None if settings.correction_min_clearance < 0 else settings.correction_min_clearance
+        ),
+        risk_speed_floor=settings.risk_speed_floor,
         risk_threshold_m=settings.risk_threshold,
         correction_threshold=settings.correction_threshold,
     )

@@ -131,6 +131,7 @@ class InputCallbacks:
             return
         with self._lock:
             self._intrinsics = intrinsics
+            self._camera_info_size = (int(msg.width), int(msg.height))
             self._inputs.good(topics.TOPIC_CAMERA_INFO, stamp)
 
     def _on_odometry(self, msg: Odometry) -> None:

@@ -72,6 +72,7 @@ from ea_nav_ros.decision import tick_decision
 from ea_nav_ros.decoding import LatestDecoder
 from ea_nav_ros.diagnostics import DiagnosticsReport, InputRates, StatusThrottle
 from ea_nav_ros.goal import GoalTracker
+from ea_nav_ros.guard_wiring import NodeGuard
 from ea_nav_ros.input_callbacks import InputCallbacks
 from ea_nav_ros.input_checks import (
     OdometryGuard,
@@ -131,6 +132,8 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
         self._clock_watch = ClockWatch()
         self._reset_policy = False  # set by callbacks, done by the control tick
         self._intrinsics: np.ndarray | None = None
+        self._camera_info_size: tuple[int, int] | None = None  # (width, height) of camera_info
+        self._guard = NodeGuard()
         self._time_jump_note: str | None = None
         self._watchdog = TickWatchdog(
             settings.tick_deadline_s, self._watchdog_now() if self._wall_watchdog else None
@@ -324,6 +327,10 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
             time_jump_note, self._time_jump_note = self._time_jump_note, None
             reset_policy, self._reset_policy = self._reset_policy, False
             base_frame = self._goal.base_frame
+            intrinsics, info_size = self._intrinsics, self._camera_info_size
+            mount = self._guard.mount_for(
+                settings, self._mount.measured, self._mount.measured_forward_m
+            )
         self._watchdog.tick_started(self._watchdog_now(now_ns))
         if mount_line is not None:
             log = self.get_logger()
@@ -331,6 +338,11 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
         if reset_policy:
             self._policy.reset()
         decision, plan = tick_decision(self._policy, pair, goal_base, reasons, settings)
+        decision, guard_line = self._guard.apply(
+            decision, pair, pose, settings, intrinsics, info_size, mount
+        )
+        if guard_line is not None:
+            self.get_logger().info(guard_line)
         cmd, state, level, message = decision.cmd, decision.state, decision.level, decision.reason
         if state == State.GOAL_REACHED:
             with self._lock:

@@ -28,19 +28,23 @@ from rclpy.parameter import Parameter
 
 from ea_nav_core.checkpoints import default_checkpoint_path
 from ea_nav_core.control import (
+    DEFAULT_CORRECTION_MIN_CLEARANCE_M,
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_GOAL_TOLERANCE_M,
+    DEFAULT_RISK_SPEED_FLOOR,
     DEFAULT_RISK_THRESHOLD_M,
 )
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
 from ea_nav_core.inference import INFERENCE_MODES
 from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD  # the one default of tau
+from ea_nav_core.safety import DEFAULT_GUARD_MARGIN_M
 from ea_nav_ros.input_checks import MAX_GOAL_DISTANCE_M
 
 __all__ = [
     'DEFAULT_CORRECTION_THRESHOLD',
     'EMBODIMENT_FIELDS',
     'NodeSettings',
+    'default_settings',
     'ParameterError',
     'declare_correction_threshold',
     'declare_parameters',
@@ -91,6 +95,13 @@ class NodeSettings:
     inference: str = 'reference'  # Policy inference path (ea_nav_core.inference.INFERENCE_MODES)
     # m: inside it a plan without risk becomes the arc to the goal (ea_nav_core.control); 0: off
     goal_capture_radius: float = DEFAULT_GOAL_CAPTURE_RADIUS_M
+    # m: a correction bin needs this predicted clearance along its plan (ea_nav_core.control);
+    # negative: off (the paper's rule, p > tau alone)
+    correction_min_clearance: float = DEFAULT_CORRECTION_MIN_CLEARANCE_M
+    # fraction: the forward speed cap never goes below it near predicted obstacles; 1: no cap
+    risk_speed_floor: float = DEFAULT_RISK_SPEED_FLOOR
+    depth_guard: bool = True  # ea_nav_core.safety.DepthGuard checks every command
+    depth_guard_margin: float = DEFAULT_GUARD_MARGIN_M  # m the guard's sweep must keep
 
     @property
     def control_period_s(self) -> float:
@@ -200,6 +211,43 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
                 '0 turns it off.',
                 0.0,
                 10.0,
+            ),
+        ),
+        'correction_min_clearance': (
+            DEFAULT_CORRECTION_MIN_CLEARANCE_M,
+            _double(
+                'A correction bin is taken only when Spatial Perception also predicts at least '
+                'this clearance [m] along its rotated plan; no such bin: stop and turn in place. '
+                "A negative value turns the check off (the paper's rule: p_corr > tau alone).",
+                -1.0,
+                5.0,
+            ),
+        ),
+        'risk_speed_floor': (
+            DEFAULT_RISK_SPEED_FLOOR,
+            _double(
+                "The forward speed is capped at max_linear_speed x the final plan's predicted "
+                'clearance / risk_threshold, never below this fraction of max_linear_speed; '
+                '1 turns the cap off.',
+                0.0,
+                1.0,
+            ),
+        ),
+        'depth_guard': (
+            True,
+            _plain(
+                'Check every command against the obstacles seen in depth over the last '
+                'seconds (ea_nav_core.safety): a move that would come within depth_guard_margin '
+                'is slowed, turned in place or stopped. Needs camera_info.',
+                _BOOL,
+            ),
+        ),
+        'depth_guard_margin': (
+            DEFAULT_GUARD_MARGIN_M,
+            _double(
+                'Clearance [m] the depth guard keeps between the footprint and what depth saw.',
+                0.0,
+                1.0,
             ),
         ),
         'cmd_vel_stamped': (
@@ -383,6 +431,16 @@ def _goal_tuple(value) -> tuple[float, float] | None:
     return goal  # type: ignore[return-value]
 
 
+def default_settings(robot: str, **changes) -> NodeSettings:
+    """The settings of a node for ``robot`` with every parameter at its declared default (no
+    goal, tau 0.5), then ``changes`` (parameter name -> value); for tools and tests."""
+    values = {name: default for name, (default, _) in _descriptors().items()}
+    values.update({name: d for name, (d, _) in _profile_descriptors(robot).items()})
+    values.update(robot=robot, goal=None, correction_threshold=0.5)
+    values.update(changes)
+    return settings_from_values(values)
+
+
 def settings_from_values(values: dict[str, Any]) -> NodeSettings:
     """Build settings from parameter values; raises ValueError naming the bad parameter."""
     body = Embodiment(**{field: values[name] for name, field in EMBODIMENT_FIELDS.items()})
@@ -408,6 +466,10 @@ def settings_from_values(values: dict[str, Any]) -> NodeSettings:
         sensor_timeout=float(values['sensor_timeout']),
         goal_tolerance=float(values['goal_tolerance']),
         goal_capture_radius=float(values['goal_capture_radius']),
+        correction_min_clearance=float(values['correction_min_clearance']),
+        risk_speed_floor=float(values['risk_speed_floor']),
+        depth_guard=bool(values['depth_guard']),
+        depth_guard_margin=float(values['depth_guard_margin']),
         goal=_goal_tuple(values['goal']),
         cmd_vel_stamped=bool(values['cmd_vel_stamped']),
         rgb_compressed=bool(values['rgb_compressed']),
@@ -426,6 +488,10 @@ _RUNTIME_FIELDS = {
     'sensor_timeout',
     'goal_tolerance',
     'goal_capture_radius',
+    'correction_min_clearance',
+    'risk_speed_floor',
+    'depth_guard',
+    'depth_guard_margin',
     'sync_slop',
     'watchdog_factor',
 }

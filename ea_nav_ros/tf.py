@@ -157,6 +157,7 @@ class MountCheck:
         )
         self.source = source
         self.measured: tuple[float, float] | None = None
+        self.measured_forward_m: float | None = None  # the camera ahead of the base, m
         self._last_verdict: str | None = None
 
     def check(self, tree, base_frame: str, camera_frame: str, fallback=None) -> str | None:
@@ -168,15 +169,18 @@ class MountCheck:
             try:
                 transform: Transform = tree.lookup(base_frame, camera_frame)
                 height, pitch = float(transform.translation[2]), rotation_pitch_deg(transform)
+                forward = float(transform.translation[0])
                 where = f'TF {base_frame} -> {camera_frame}'
             except TransformError:
                 pass
         if where is None and fallback is not None:
             height, pitch = float(fallback[0]), float(fallback[1])
+            forward = float(fallback[2]) if len(fallback) > 2 else None
             where = 'parameters camera_height, camera_pitch_deg'
         if where is None:
             return None
         self.measured = (height, pitch)
+        self.measured_forward_m = forward
         (h_lo, h_hi), (p_lo, p_hi) = self.ranges
         differs = not (h_lo - MOUNT_TOLERANCE_M <= height <= h_hi + MOUNT_TOLERANCE_M) or not (
             p_lo - MOUNT_TOLERANCE_DEG <= pitch <= p_hi + MOUNT_TOLERANCE_DEG

@@ -4,6 +4,7 @@ is what its control tick calls)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from ea_nav_core.control import (
     from_plan,
     plan_and_decide,
     precheck,
+    risk_speed_cap,
     stale_reasons,
 )
 from ea_nav_core.policy import Plan
@@ -177,6 +179,7 @@ def test_plan_and_decide_steps_only_when_a_plan_is_needed():
             'correction_threshold': None,
             'max_linear_speed': 0.3,
             'max_angular_speed': 1.5,
+            'correction_min_clearance_m': 0.1,
         }
     ]
 
@@ -258,13 +261,9 @@ def test_goal_capture_turns_a_plan_that_passes_the_goal_into_an_arrival():
 
 # ------------------------------------------------------------------------------ node == evaluation
 def _node_settings(robot: str, **changes):
-    from ea_nav_ros.params import _descriptors, _profile_descriptors, settings_from_values
+    from ea_nav_ros.params import default_settings
 
-    values = {name: default for name, (default, _) in _descriptors().items()}
-    values.update({name: d for name, (d, _) in _profile_descriptors(robot).items()})
-    values.update(robot=robot, goal=None, correction_threshold=0.5)
-    values.update(changes)
-    return settings_from_values(values)
+    return default_settings(robot, **changes)
 
 
 class ScriptedPolicy:
@@ -398,3 +397,34 @@ def test_policy_controller_threads_stop_only_through_to_the_step():
     assert ctrl.act(obs) == (0.0, 0.5)
     assert ctrl.last_decision.state == State.BLOCKED
     assert policy.calls[0][-1]['correction_mode'] == 'stop_only'
+
+
+# ------------------------------------------------------------------------ risk speed cap
+def _plan_with_distances(cmd, distances, **kw):
+    return dataclasses.replace(make_plan(cmd, **kw), distances=np.asarray(distances, float))
+
+
+def test_risk_speed_cap_scales_with_the_predicted_clearance_worked_by_hand():
+    settings = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5, risk_speed_floor=0.2)
+    clear = _plan_with_distances((0.9, 0.1), np.full(8, 0.8))
+    assert risk_speed_cap(clear, settings) == 1.0
+    half = _plan_with_distances((0.9, 0.1), [0.6, 0.25, 0.9, 1, 1, 1, 1, 1], risky=True)
+    assert risk_speed_cap(half, settings) == pytest.approx(0.5)  # 0.25 / 0.5 of the top speed
+    d = from_plan(half, settings)
+    assert d.cmd == (pytest.approx(0.5), 0.1) and d.state == State.RISKY  # w is kept
+    touching = _plan_with_distances((0.9, 0.1), np.full(8, -0.05), risky=True)
+    assert risk_speed_cap(touching, settings) == pytest.approx(0.2)  # never under the floor
+    off = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5, risk_speed_floor=None)
+    assert from_plan(touching, off).cmd == (0.9, 0.1)
+    with pytest.raises(ValueError, match='risk_speed_floor'):
+        ControlSettings(max_linear_speed=1.0, max_angular_speed=1.0, risk_speed_floor=1.5)
+
+
+def test_verified_correction_settings_reach_the_policy_and_are_checked():
+    assert LIMITS.policy_kwargs()['correction_min_clearance_m'] == pytest.approx(0.1)
+    off = ControlSettings(
+        max_linear_speed=0.3, max_angular_speed=1.5, correction_min_clearance_m=None
+    )
+    assert 'correction_min_clearance_m' not in off.policy_kwargs()
+    with pytest.raises(ValueError, match='correction_min_clearance_m'):
+        ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5, correction_min_clearance_m=-1)

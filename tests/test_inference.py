@@ -61,15 +61,20 @@ def reduced_paper():
     )
 
 
-@pytest.mark.parametrize('risk_threshold', [-1e9, 1e9], ids=['safe', 'gate'])
-def test_fast_path_stays_within_its_bounds_of_fp32(reduced_paper, risk_threshold):
+@pytest.mark.parametrize(
+    ('risk_threshold', 'verify'),
+    [(-1e9, None), (1e9, None), (1e9, -1e9)],
+    ids=['safe', 'gate', 'gate-verified'],  # verified: the batched bin check runs in bf16 too
+)
+def test_fast_path_stays_within_its_bounds_of_fp32(reduced_paper, risk_threshold, verify):
     a, b = twin(reduced_paper)
     ref, fast = Policy(a), Policy(b, inference='fast')
     assert fast.precision == 'bf16' and fast.model.compute_dtype == torch.bfloat16
     worst_wp = worst_dist = 0.0
     for i, (rgb, depth) in enumerate(frames(6, 64)):
-        p = tick(ref, rgb, depth, 0.2 * i, risk_threshold=risk_threshold)
-        q = tick(fast, rgb, depth, 0.2 * i, risk_threshold=risk_threshold)
+        kw = {'risk_threshold': risk_threshold, 'correction_min_clearance_m': verify}
+        p = tick(ref, rgb, depth, 0.2 * i, **kw)
+        q = tick(fast, rgb, depth, 0.2 * i, **kw)
         assert q.rgb_lag_s == 0.0 and q.history_full == p.history_full
         assert (q.correction_deg, q.stopped, q.risky) == (p.correction_deg, p.stopped, p.risky)
         worst_wp = max(worst_wp, np.abs(p.raw_waypoints - q.raw_waypoints).max())

@@ -360,3 +360,66 @@ def test_correction_threshold_defaults_to_the_checkpoints_calibrated_tau(tmp_pat
         )
         executor.add_node(explicit)
         assert explicit.settings.correction_threshold == 0.3
+
+
+class ForwardPolicy:
+    """A policy object whose every plan drives straight at 0.3 m/s with no risk predicted
+    (the node clamps it to the robot's max_linear_speed)."""
+
+    correction_threshold = 0.5
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, rgb, depth_m, goal_xy, embodiment, stamp_s, **kwargs):
+        import numpy as np
+
+        from ea_nav_core.policy import Plan
+
+        wp = np.stack([0.06 * np.arange(1, 9), np.zeros(8)], axis=1)
+        act = np.tile([0.3, 0.0], (8, 1))
+        return Plan(
+            wp,
+            act,
+            np.ones(8),
+            wp,
+            act,
+            np.ones(8),
+            False,
+            None,
+            None,
+            False,
+            (0.3, 0.0),
+            True,
+            0.0,
+            stamp_s,
+        )
+
+
+def test_depth_guard_holds_back_a_drive_into_a_wall_seen_in_depth():
+    # a wall 2 cm in front of the camera (over the front edge) and a plan that drives at it
+    # with no risk predicted: no forward motion leaves the guard, and /diagnostics says why;
+    # with depth_guard false the plan goes out
+    import numpy as np
+
+    with running_node(policy=ForwardPolicy()) as (_, driver):
+        driver.depth = np.full_like(driver.depth, 0.02)
+        driver.send_goal(3.0, 0.0)
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end and not [
+            d for d in driver.diagnostics if d[3].get('state') == 'guarded'
+        ]:
+            driver.stream(0.1)
+        guarded = [d for d in driver.diagnostics if d[3].get('state') == 'guarded']
+        assert guarded, driver.commands[-5:]
+        assert 'depth guard' in guarded[-1][2]
+        assert float(guarded[-1][3]['cmd.linear_x_mps']) <= 0.0, guarded[-1]
+        driver.stream(0.5)
+        assert all(v <= 0.0 for _, v, _ in driver.commands)
+    with running_node({'depth_guard': False}, policy=ForwardPolicy()) as (_, driver):
+        driver.depth = np.full_like(driver.depth, 0.02)
+        driver.send_goal(3.0, 0.0)
+        assert driver.stream_until_moving(3.0)
+        driver.stream(0.3)
+        assert max(v for _, v, _ in driver.commands) >= 0.2  # the plan, up to the speed limit
+        assert not [d for d in driver.diagnostics if d[3].get('state') == 'guarded']

@@ -338,3 +338,64 @@ def test_stop_only_leaves_safe_plans_and_correction_off_alone():
     assert off.risky and not off.stopped and off.correction_deg is None and off.cmd[0] > 0
     with pytest.raises(ValueError, match='correction_mode'):
         one_step(risky, correction_mode='rotate')
+
+
+# --- verified correction ------------------------------------------------------------------------
+
+
+def test_verified_correction_takes_the_smallest_bin_that_both_heads_clear():
+    from ea_nav_core.correction import verified_correction
+
+    p = np.full(19, 0.1)
+    p[BINS_DEG == 0.0] = 0.9  # the correction head likes the plan as it is ...
+    p[BINS_DEG == 10.0] = 0.8
+    p[BINS_DEG == -20.0] = 0.8
+    d = np.full(19, 0.5)
+    d[BINS_DEG == 0.0] = 0.02  # ... Spatial Perception predicts a collision along it
+    d[BINS_DEG == 10.0] = 0.05
+    assert verified_correction(p, d, 0.5, 0.1) == -20.0
+    assert verified_correction(p, d, 0.5, 0.0) == 0.0  # a lower floor lets bin 0 through
+    assert verified_correction(p, d, 0.5, 0.6) is None  # nothing clears 0.6 m
+    d[BINS_DEG == -20.0] = np.nan
+    assert verified_correction(p, d, 0.5, 0.1) is None  # NaN never clears
+    with pytest.raises(ValueError, match='19 bins'):
+        verified_correction(p, d[:5], 0.5, 0.1)
+
+
+def test_policy_verified_correction_uses_the_batched_bin_distances():
+    # constant heads: every rotated plan is predicted at 0.2 m, bins 10 and -15 are feasible
+    policy = Policy(force_heads(make_model(), dist_m=0.2, feasible_deg={10.0, -15.0}))
+    clears = one_step(policy, max_angular_speed=1.0, correction_min_clearance_m=0.1)
+    assert clears.correction_deg == 10.0 and not clears.stopped
+    assert np.allclose(clears.distances, 0.2, atol=1e-5)
+    policy.reset()
+    blocked = one_step(policy, max_angular_speed=1.0, correction_min_clearance_m=0.3)
+    assert blocked.stopped and blocked.correction_deg is None and blocked.cmd[0] == 0.0
+    policy.reset()
+    unverified = one_step(policy, max_angular_speed=1.0)
+    assert unverified.correction_deg == 10.0
+    # the batch gives what one call per rotated plan gives
+    model = make_model(3)
+    policy = Policy(model)
+    rgb, depth = next(frames(1))
+    policy.step(rgb, depth, [2.0, 0.5], TB4, 0.0)
+    with torch.inference_mode():
+        r, d, g, m = policy._tensors(rgb, depth, np.array([2.0, 0.5]), TB4)
+        feats = model.encode_frames(r[None, None].expand(1, 4, *r.shape))
+        out = model.forward_from_cache(feats, model.encode_depth(d[None]), g, m)
+        raw = out['waypoints'][0].double().numpy()
+        batch = policy._bin_distances(out['context'], raw, m)
+        for i, a in enumerate(BINS_DEG):
+            wp = torch.from_numpy(rotate_trajectory(raw, a, (0, 0)).astype(np.float32))[None]
+            one = model.predict_distances(out['context'], wp, m)[0][0].double().numpy()
+            assert np.allclose(batch[i], one, atol=1e-5), a
+
+
+def test_verified_stop_turn_goes_to_the_clearest_side():
+    from ea_nav_core.policy import clearest_side
+
+    d = np.full((19, 8), 0.05)
+    d[BINS_DEG == -30.0] = 0.4
+    assert clearest_side(d, np.zeros(19), goal_y_m=1.0) == -1  # right, though the goal is left
+    d[BINS_DEG == 0.0] = 0.9
+    assert clearest_side(d, np.zeros(19), goal_y_m=1.0) == 1  # bin 0: the goal's side

@@ -12,8 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from ea_nav_core.control import (
+    DEFAULT_CORRECTION_MIN_CLEARANCE_M,
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_GOAL_TOLERANCE_M,
+    DEFAULT_RISK_SPEED_FLOOR,
     ControlDecision,
     ControlSettings,
     plan_and_decide,
@@ -68,6 +70,9 @@ class PolicyController:
         goal_tolerance_m: float = DEFAULT_GOAL_TOLERANCE_M,
         correction_mode: str = 'full',
         goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M,
+        correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M,
+        risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR,
+        guard=None,
     ):
         self.policy = policy
         self.profile = profile
@@ -80,12 +85,17 @@ class PolicyController:
             goal_tolerance_m=goal_tolerance_m,
             correction_mode=correction_mode,
             goal_capture_radius_m=goal_capture_radius_m,
+            correction_min_clearance_m=correction_min_clearance_m,
+            risk_speed_floor=risk_speed_floor,
         )
+        self.guard = guard  # an ``ea_nav_core.safety.DepthGuard`` or None
         self.last_plan = None
         self.last_decision: ControlDecision | None = None
 
     def reset(self) -> None:
         self.policy.reset()
+        if self.guard is not None:
+            self.guard.reset()
         self.last_plan = None
         self.last_decision = None
 
@@ -96,6 +106,8 @@ class PolicyController:
             )
 
         decision, plan = plan_and_decide(step, obs.goal_base, [], self.settings)
+        if self.guard is not None:
+            decision = self.guard.apply(decision, obs.depth_m, obs.odom_pose, obs.stamp_s)
         self.last_plan = plan
         self.last_decision = decision
         return decision.cmd

@@ -18,7 +18,11 @@ import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from ea_nav_core.control import DEFAULT_GOAL_CAPTURE_RADIUS_M
+from ea_nav_core.control import (
+    DEFAULT_CORRECTION_MIN_CLEARANCE_M,
+    DEFAULT_GOAL_CAPTURE_RADIUS_M,
+    DEFAULT_RISK_SPEED_FLOOR,
+)
 
 __all__ = [
     'PolicySpec',
@@ -40,6 +44,10 @@ class PolicySpec:
     use_correction: bool
     correction_mode: str = 'full'  # 'full' | 'stop_only' (``Policy.step``)
     goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M  # ``ea_nav_core.control``
+    # ``ea_nav_core.control.ControlSettings``: None turns each off (the paper's rule)
+    correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M
+    risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
+    depth_guard: bool = True  # ``ea_nav_core.safety.DepthGuard`` on the command
 
 
 @dataclass(frozen=True)
@@ -118,6 +126,17 @@ def make_controller(method: str, profile, world, image_size: int):
     if spec is None:
         raise KeyError(f'method {method!r} has no policy spec in this worker')
     policy = _STATE['policies'][(spec.checkpoint, float(spec.tau))]
+    guard = None
+    if spec.depth_guard:
+        from ea_nav_core.safety import DepthGuard, guard_config
+
+        K = intrinsics_matrix(CameraConfig(width=image_size, height=image_size))
+        guard = DepthGuard(
+            profile.embodiment,
+            K,
+            camera_mount(profile),
+            guard_config(profile),
+        )
     return PolicyController(
         policy,
         profile,
@@ -125,6 +144,9 @@ def make_controller(method: str, profile, world, image_size: int):
         method,
         correction_mode=spec.correction_mode,
         goal_capture_radius_m=spec.goal_capture_radius_m,
+        correction_min_clearance_m=spec.correction_min_clearance_m,
+        risk_speed_floor=spec.risk_speed_floor,
+        guard=guard,
     )
 
 

@@ -82,6 +82,16 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
         'ours_stoponly': PolicySpec(ours_path, tau_ours, True, 'stop_only'),
         'ours_nocorr': PolicySpec(ours_path, tau_ours, False, 'full'),
         'ours_nocapture': PolicySpec(ours_path, tau_ours, True, 'full', goal_capture_radius_m=0.0),
+        'ours_unverified': PolicySpec(
+            ours_path,
+            tau_ours,
+            True,
+            'full',
+            correction_min_clearance_m=None,
+            risk_speed_floor=None,
+            depth_guard=False,
+        ),
+        'ours_noguard': PolicySpec(ours_path, tau_ours, True, 'full', depth_guard=False),
     }
     if cfg.no_token_checkpoint:
         specs['ours_notoken'] = PolicySpec(cfg.no_token_checkpoint, tau_no_token, True, 'full')

@@ -1,0 +1,282 @@
+"""Depth guard: a geometric check of each command against what the depth camera has seen.
+
+The learned heads judge risk from images; this guard judges the command from geometry, so a
+wrong prediction cannot drive the body into an obstacle the camera saw. It is the last step of a
+control tick, after ``ea_nav_core.control.decide`` (node and evaluation alike); no ROS, no torch.
+
+Memory. Each depth frame is back-projected with the camera intrinsics and mount
+(``pointcloud.depth_to_points`` / ``camera_to_base``, every ``stride``-th pixel, up to
+``max_range_m``); the points whose height is in (P_max + ``floor_margin_m``, H] of the body are
+obstacles (``geometry.obstacle_mask``'s band, lifted by a margin so that depth noise on a flat
+floor is not an obstacle). They go into a map in the odometry frame with one point per
+``resolution_m`` cell (the newest sighting wins its cell); a cell not seen again for ``memory_s``
+seconds, or farther than ``memory_radius_m`` from the body, is forgotten. So an obstacle that
+has left the field of view beside the body still counts (the measured failures: bodies sliding
+along a wall they no longer see, a Go2's rear swinging into it while turning in place, and a
+body that dithered in front of an obstacle for longer than a short memory held it).
+
+Check. A command (v, w) is followed as a unicycle arc for the distance the body needs to stop
+from v (``latency_s`` x v + v^2 / (2 ``decel_m_s2``)) plus ``margin_m``, or, with v = 0, through
+the turn of ``turn_check_s`` x w; the footprint (the embodiment's length x width about the base
+origin) is swept along it, the start pose left out. The command is unsafe when the smallest
+clearance along the sweep is
+under ``margin_m``; once the body is already inside the margin, a command must gain
+``escape_gain_m`` of clearance along its sweep (so it can back off an obstacle it is close to,
+but not creep along or into it: the measured failure of a 'no closer than now' rule, where each
+tick's small move shaved off a few millimetres until contact). An unsafe command is
+replaced by the first safe one of: v scaled by 0.5 and 0.25, then a turn in place to the side
+of w at max(|w|, ``turn_rate_rad_s``), then the same turn the other way, then backing off straight at ``reverse_m_s`` (checked against
+the remembered points like any move; the camera does not see behind), then (0, 0). The turn is
+never slower than ``turn_rate_rad_s``: a plan pushing straight at a wall has w near 0, and a
+(0, ~0) fallback held bodies still in front of it until they timed out (measured in the gap
+worlds: the Go2's success fell from 44 to 20-24 % with a (0, w) fallback), and a long body
+inside the margin often cannot turn without its corners swinging closer: backing off is then
+the one move that gains clearance. It is off by default: on the same 25 Go2 gap worlds it gave
+28 % success against 32 % without (no gain within the noise), and it drives into space the
+camera has not seen. ``check`` returns the command and, when it changed, why.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ea_nav_core.control import ControlDecision, guarded
+from ea_nav_core.embodiment import Embodiment
+from ea_nav_core.frames import base_to_odom, odom_to_base
+from ea_nav_core.geometry import pose_clearance
+from ea_nav_core.pointcloud import CameraMount, camera_to_base, depth_to_points
+
+__all__ = [
+    'DEFAULT_GUARD_MARGIN_M',
+    'GuardConfig',
+    'DepthGuard',
+    'GuardResult',
+    'arc_poses',
+    'guard_config',
+]
+
+DEFAULT_GUARD_MARGIN_M = 0.05  # the node's depth_guard_margin; gaps leave 0.055 m a side or more
+
+_SPEED_STEPS = (0.5, 0.25)  # fractions of v tried before a turn in place
+_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class GuardConfig:
+    """The guard's settings (module docstring); metres, seconds, m/s^2."""
+
+    margin_m: float = DEFAULT_GUARD_MARGIN_M  # clearance the sweep must keep
+    decel_m_s2: float = 1.0  # braking the stop distance assumes
+    latency_s: float = 0.2  # command to motion (one tick and the drive's own delay)
+    turn_check_s: float = 0.3  # a turn in place is checked this far ahead
+    memory_s: float = 15.0  # a cell not seen again for this long is forgotten
+    memory_radius_m: float = 3.0  # cells farther than this from the body are forgotten
+    max_range_m: float = 3.0  # depth beyond this is not used
+    floor_margin_m: float = 0.03  # points within P_max + this of the floor are floor
+    resolution_m: float = 0.02  # one remembered point per cell
+    stride: int = 1  # every stride-th depth pixel
+    step_m: float = 0.04  # spacing of the swept poses along the arc
+    escape_gain_m: float = 0.005  # inside the margin, a move must gain this much clearance
+    turn_rate_rad_s: float = 0.75  # the slowest turn in place the fallback sends
+    reverse_m_s: float = 0.0  # the fallback's back-off speed; 0: never reverse (see above)
+
+    def __post_init__(self) -> None:
+        for name in (
+            'margin_m',
+            'decel_m_s2',
+            'latency_s',
+            'turn_check_s',
+            'memory_s',
+            'memory_radius_m',
+            'max_range_m',
+            'floor_margin_m',
+            'resolution_m',
+            'step_m',
+            'escape_gain_m',
+            'turn_rate_rad_s',
+            'reverse_m_s',
+        ):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f'GuardConfig.{name} must be finite and >= 0, got {value!r}')
+        for name in ('decel_m_s2', 'max_range_m', 'resolution_m', 'step_m'):
+            if float(getattr(self, name)) <= 0:
+                raise ValueError(f'GuardConfig.{name} must be > 0')
+        if int(self.stride) < 1:
+            raise ValueError(f'GuardConfig.stride must be >= 1, got {self.stride!r}')
+
+
+def guard_config(profile, **changes) -> GuardConfig:
+    """The guard's settings for a robot profile (``embodiment.RobotProfile``): its braking, and
+    the stop turn's rate (half ``max_angular_speed``, as ``ea_nav_core.policy``'s stop turn);
+    ``changes`` override fields."""
+    values = {
+        'decel_m_s2': profile.max_linear_accel,
+        'turn_rate_rad_s': 0.5 * profile.max_angular_speed,
+    }
+    values.update(changes)
+    return GuardConfig(**values)
+
+
+@dataclass(frozen=True)
+class GuardResult:
+    cmd: tuple[float, float]  # the command to send
+    changed: bool  # the guard replaced the command
+    clearance_m: float  # smallest clearance along the sent command's sweep (inf: no points)
+    reason: str  # why it changed ('' when it did not)
+
+
+def arc_poses(v: float, w: float, length_m: float, step_m: float) -> np.ndarray:
+    """(N, 3) poses (x, y, yaw) of the unicycle arc from the origin with the curvature w / v,
+    every ``step_m`` along it up to ``length_m`` (the start included); v < 0 drives backwards."""
+    n = max(1, int(math.ceil(length_m / step_m)))
+    s = np.linspace(0.0, length_m, n + 1) * (1.0 if v >= 0 else -1.0)
+    k = w / v if abs(v) > _EPS else 0.0
+    yaw = k * s
+    if abs(k) < 1e-6:
+        return np.stack([s, np.zeros_like(s), yaw], axis=1)
+    return np.stack([np.sin(yaw) / k, (1.0 - np.cos(yaw)) / k, yaw], axis=1)
+
+
+def _turn_poses(angle_rad: float, step_rad: float = math.radians(3.0)) -> np.ndarray:
+    n = max(1, int(math.ceil(abs(angle_rad) / step_rad)))
+    yaw = np.linspace(0.0, angle_rad, n + 1)
+    return np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=1)
+
+
+class DepthGuard:
+    """Remembers obstacle points from depth frames and checks commands against them."""
+
+    def __init__(
+        self,
+        embodiment: Embodiment,
+        K,
+        mount: CameraMount,
+        config: GuardConfig | None = None,
+    ):
+        self.embodiment = embodiment
+        self.K = np.asarray(K, np.float64)
+        self.mount = mount
+        self.config = config or GuardConfig()
+        self._xy = np.zeros((0, 2))  # remembered points, odom frame, one per cell
+        self._keys = np.zeros(0, np.int64)  # their cells
+        self._seen = np.zeros(0)  # the stamp each cell was last seen at, s
+        self._last_stamp: float | None = None
+
+    def reset(self) -> None:
+        self._xy = np.zeros((0, 2))
+        self._keys = np.zeros(0, np.int64)
+        self._seen = np.zeros(0)
+        self._last_stamp = None
+
+    @property
+    def last_stamp(self) -> float | None:
+        """The stamp of the last depth frame added (None: none since the last reset)."""
+        return self._last_stamp
+
+    def set_embodiment(self, embodiment: Embodiment) -> None:
+        """A new body: the remembered points were filtered for the old one, so forget them."""
+        if embodiment != self.embodiment:
+            self.embodiment = embodiment
+            self.reset()
+
+    def add_depth(self, depth_m, odom_pose, stamp_s: float) -> int:
+        """Remember the obstacle points of one depth frame (H, W) m, NaN invalid, taken at
+        ``odom_pose`` (x, y, yaw) at ``stamp_s``; returns how many cells it saw."""
+        cfg, e = self.config, self.embodiment
+        stamp_s = float(stamp_s)
+        if self._last_stamp is not None and stamp_s < self._last_stamp:
+            self.reset()  # time went backwards (bag loop, simulator reset)
+        self._last_stamp = stamp_s
+        pts = camera_to_base(
+            depth_to_points(depth_m, self.K, stride=int(cfg.stride), max_depth_m=cfg.max_range_m),
+            self.mount,
+        )
+        z = pts[:, 2]
+        keep = (z > e.max_traversable_height + cfg.floor_margin_m) & (z <= e.height)
+        new = base_to_odom(pts[keep, :2], odom_pose) if keep.any() else np.zeros((0, 2))
+        xy = np.concatenate([new, self._xy])  # new points first: they win their cell
+        keys = np.concatenate([self._cells(new), self._keys])
+        seen = np.concatenate([np.full(len(new), stamp_s), self._seen])
+        _, first = np.unique(keys, return_index=True)
+        xy, keys, seen = xy[first], keys[first], seen[first]
+        near = np.hypot(xy[:, 0] - odom_pose[0], xy[:, 1] - odom_pose[1]) <= cfg.memory_radius_m
+        fresh = seen >= stamp_s - cfg.memory_s
+        keep_old = near & fresh
+        self._xy, self._keys, self._seen = xy[keep_old], keys[keep_old], seen[keep_old]
+        return int(len(np.unique(self._cells(new))))
+
+    def _cells(self, xy: np.ndarray) -> np.ndarray:
+        c = np.floor(np.asarray(xy) / self.config.resolution_m).astype(np.int64)
+        return (c[:, 0] << 32) ^ (c[:, 1] & 0xFFFFFFFF)
+
+    def points_base(self, odom_pose) -> np.ndarray:
+        """(M, 2) remembered obstacle points in the base frame of ``odom_pose``."""
+        if len(self._xy) == 0:
+            return np.zeros((0, 2))
+        return odom_to_base(self._xy, odom_pose)
+
+    def apply(self, decision: ControlDecision, depth_m, odom_pose, stamp_s: float):
+        """One control tick, the same for the node and the evaluation: remember the depth frame
+        (once per stamp) taken at ``odom_pose``, then ``control.guarded`` on ``check`` of the
+        decision's command. Returns the decision to send."""
+        if depth_m is not None and float(stamp_s) != self._last_stamp:
+            self.add_depth(depth_m, odom_pose, stamp_s)
+        return guarded(decision, self.check(decision.cmd, odom_pose))
+
+    def _sweep_clearance(self, pts: np.ndarray, poses: np.ndarray) -> float:
+        e = self.embodiment
+        return float(pose_clearance(pts, poses, e.length / 2.0, e.width / 2.0).min())
+
+    def _poses_for(self, v: float, w: float) -> np.ndarray:
+        cfg = self.config
+        if abs(v) > _EPS:
+            speed = abs(v)
+            length = cfg.latency_s * speed + speed * speed / (2.0 * cfg.decel_m_s2)
+            return arc_poses(v, w, length + cfg.margin_m, cfg.step_m)
+        return _turn_poses(w * cfg.turn_check_s)
+
+    def check(self, cmd, odom_pose) -> GuardResult:
+        """The command to send instead of ``cmd`` (v, w) at ``odom_pose`` (module docstring)."""
+        v, w = float(cmd[0]), float(cmd[1])
+        pts = self.points_base(odom_pose)
+        if len(pts) == 0 or (abs(v) <= _EPS and abs(w) <= _EPS):
+            return GuardResult((v, w), False, math.inf, '')
+        e = self.embodiment
+        pts = pts[np.hypot(pts[:, 0], pts[:, 1]) < e.length + 3.0]  # a cheap crop
+        if len(pts) == 0:
+            return GuardResult((v, w), False, math.inf, '')
+        now = self._sweep_clearance(pts, np.zeros((1, 3)))
+        margin = self.config.margin_m
+        limit = margin if now >= margin else now + self.config.escape_gain_m
+        candidates = [(v, w)]
+        if abs(v) > _EPS:
+            candidates += [(v * f, w) for f in _SPEED_STEPS]
+        side = 1.0 if w >= 0 else -1.0
+        turn = max(abs(w), self.config.turn_rate_rad_s)
+        candidates += [(0.0, side * turn), (0.0, -side * turn)]
+        if self.config.reverse_m_s > 0 and v >= 0:
+            candidates.append((-self.config.reverse_m_s, 0.0))
+        for i, (cv, cw) in enumerate(candidates):
+            clearance = self._sweep_clearance(pts, self._poses_for(cv, cw)[1:])
+            if clearance >= limit:
+                if i == 0:
+                    return GuardResult((v, w), False, clearance, '')
+                return GuardResult(
+                    (cv, cw),
+                    True,
+                    clearance,
+                    f'depth guard: ({v:+.2f} m/s, {w:+.2f} rad/s) would come within '
+                    f'{self.config.margin_m:.2f} m of an obstacle seen in depth; sent '
+                    f'({cv:+.2f}, {cw:+.2f})',
+                )
+        return GuardResult(
+            (0.0, 0.0),
+            True,
+            now,
+            f'depth guard: every move from ({v:+.2f} m/s, {w:+.2f} rad/s) comes within '
+            f'{self.config.margin_m:.2f} m of an obstacle seen in depth; stopped',
+        )
