@@ -19,21 +19,21 @@ Check. A command (v, w) is followed as a unicycle arc for the distance the body 
 from v (``latency_s`` x v + v^2 / (2 ``decel_m_s2``)) plus ``margin_m``, or, with v = 0, through
 the turn of ``turn_check_s`` x w; the footprint (the embodiment's length x width about the base
 origin) is swept along it, the start pose left out. The command is unsafe when the smallest
-clearance along the sweep is
-under ``margin_m``; once the body is already inside the margin, a command must gain
-``escape_gain_m`` of clearance along its sweep (so it can back off an obstacle it is close to,
-but not creep along or into it: the measured failure of a 'no closer than now' rule, where each
-tick's small move shaved off a few millimetres until contact). An unsafe command is
-replaced by the first safe one of: v scaled by 0.5 and 0.25, then a turn in place to the side
-of w at max(|w|, ``turn_rate_rad_s``), then the same turn the other way, then backing off straight at ``reverse_m_s`` (checked against
-the remembered points like any move; the camera does not see behind), then (0, 0). The turn is
-never slower than ``turn_rate_rad_s``: a plan pushing straight at a wall has w near 0, and a
-(0, ~0) fallback held bodies still in front of it until they timed out (measured in the gap
-worlds: the Go2's success fell from 44 to 20-24 % with a (0, w) fallback), and a long body
-inside the margin often cannot turn without its corners swinging closer: backing off is then
-the one move that gains clearance. It is off by default: on the same 25 Go2 gap worlds it gave
-28 % success against 32 % without (no gain within the noise), and it drives into space the
-camera has not seen. ``check`` returns the command and, when it changed, why.
+clearance along the sweep is under ``margin_m``; once the body is already inside the margin, a
+command must gain ``escape_gain_m`` of clearance along its sweep (so it can back off an obstacle
+it is close to, but not creep along or into it: the measured failure of a 'no closer than now'
+rule, where each tick's small move shaved off a few millimetres until contact).
+
+Fallback. An unsafe command is replaced by the first safe one of: v scaled by 0.5 and 0.25; a
+turn in place to the side of w at max(|w|, ``turn_rate_rad_s``); the same turn the other way;
+backing off straight at ``reverse_m_s`` (when it is > 0; checked against the remembered points
+like any move, though the camera does not see behind); (0, 0). The turn is never slower than
+``turn_rate_rad_s``: a plan pushing straight at a wall has w near 0, and a (0, ~0) fallback held
+bodies still in front of it until they timed out (measured in the gap worlds: the Go2's success
+fell from 44 to 20-24 % with a (0, w) fallback, 32 % with this one). Reversing is off by
+default: on the same 25 Go2 gap worlds it gave 28 % success against 32 % without (no gain within
+the noise), and it drives into space the camera has not seen. ``check`` returns the command
+and, when it changed, why.
 """
 
 from __future__ import annotations
