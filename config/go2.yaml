@@ -44,11 +44,11 @@ ea_nav:
     # Within this distance of the goal [m] a plan with no predicted risk becomes the arc through
     # the goal (the learned plan under-turns at close range); risky plans keep the gate; 0: off.
     goal_capture_radius: 0.6
-    # Verified correction: a bin also needs this predicted clearance [m]; negative: the paper's
-    # rule (p > tau alone).
-    correction_min_clearance: 0.1
+    # Verified correction: a bin also needs this predicted clearance [m]; negative: off, the
+    # paper's rule (p > tau alone).
+    correction_min_clearance: -1.0
     # Forward speed cap near predicted obstacles never drops below this fraction; 1: no cap.
-    risk_speed_floor: 0.2
+    risk_speed_floor: 1.0
     # Check every command against the obstacles seen in depth (needs camera_info).
     depth_guard: true
     depth_guard_margin: 0.05

@@ -40,17 +40,21 @@ guarded            WARN   guard's cmd   after all the above, the depth guard
                                         seen in depth
 =================  =====  ============  ======================================================
 
-Risk speed cap (``risk_speed_floor``, default ``DEFAULT_RISK_SPEED_FLOOR`` = 0.2; None: off):
-the forward speed of a plan is capped at ``max_linear_speed`` x max(floor, min(1, d / delta_s)),
-with d the smallest distance Spatial Perception predicts along the final (possibly corrected)
-plan and delta_s ``risk_threshold_m``. A plan that is clear by delta_s drives at full speed; one
-predicted to touch an obstacle drives at the floor. Why: the Go2 (1 m/s) reached walls within a
-second of the first risky prediction, too fast for a 5 deg correction per tick to matter.
+Two options, both off by default (None), tried and measured (README, "Obstacle safety"):
 
-Verified correction (``correction_min_clearance_m``, default
-``DEFAULT_CORRECTION_MIN_CLEARANCE_M`` = 0.1 m; None: the paper's rule) is passed to
-``Policy.step``: a correction bin needs Spatial Perception's predicted clearance along its
-rotated plan as well as p > tau (``ea_nav_core.policy``, "Verified correction").
+- Risk speed cap (``risk_speed_floor``, a fraction): the forward speed of a plan is capped at
+  ``max_linear_speed`` x max(floor, min(1, d / delta_s)), with d the smallest distance Spatial
+  Perception predicts along the final (possibly corrected) plan and delta_s ``risk_threshold_m``.
+  Why it was tried: the Go2 (1 m/s) reached walls within a second of the first risky prediction.
+- Verified correction (``correction_min_clearance_m``, metres), passed to ``Policy.step``: a
+  correction bin needs Spatial Perception's predicted clearance along its rotated plan as well as
+  p > tau (``ea_nav_core.policy``, "Verified correction").
+
+With 0.1 m and 0.2 they cut collisions (validation worlds, pooled: CR 22.7 -> 13.3 %) but they
+also slow and stop the small body at the edges of a narrow gap, which it then avoids (gap worlds
+0-2: the TurtleBot 4 takes the detour instead of the passage); the depth guard
+(``ea_nav_core.safety``), which judges geometry instead of predictions, cuts collisions further
+without that cost, so it is what runs by default.
 
 Goal capture (``approaching_goal``): the learned plan under-turns toward a goal that is close and
 off to the side (a goal 1.2 m away at 45 deg gives a plan heading of 11-14 deg where the expert
@@ -101,10 +105,11 @@ DEFAULT_GOAL_TOLERANCE_M = 0.25  # the node's goal_tolerance and the simulator's
 DEFAULT_RISK_THRESHOLD_M = 0.5  # the paper's delta_s
 # goal capture radius (module docstring): the demo's large body orbits at 0.29-0.63 m
 DEFAULT_GOAL_CAPTURE_RADIUS_M = 0.6
-# verified correction (module docstring): a bin's rotated plan needs this predicted clearance
-DEFAULT_CORRECTION_MIN_CLEARANCE_M = 0.1
-# risk speed cap (module docstring): the forward speed never drops below this fraction of the top
-DEFAULT_RISK_SPEED_FLOOR = 0.2
+# verified correction and the risk speed cap (module docstring): tried, off by default (None)
+DEFAULT_CORRECTION_MIN_CLEARANCE_M = None
+DEFAULT_RISK_SPEED_FLOOR = None
+TRIED_CORRECTION_MIN_CLEARANCE_M = 0.1  # the values the evaluation's ``ours_verified`` uses
+TRIED_RISK_SPEED_FLOOR = 0.2
 CAPTURE_TURN_IN_PLACE_RAD = math.radians(60.0)  # goal further off the heading: turn in place
 CAPTURE_MIN_SPEED_FRACTION = 0.25  # of max_linear_speed: a plan that slows to 0 still arrives
 

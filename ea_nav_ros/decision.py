@@ -24,7 +24,7 @@ def control_settings(settings: NodeSettings) -> ControlSettings:
         correction_min_clearance_m=(
             None if settings.correction_min_clearance < 0 else settings.correction_min_clearance
         ),
-        risk_speed_floor=settings.risk_speed_floor,
+        risk_speed_floor=None if settings.risk_speed_floor >= 1.0 else settings.risk_speed_floor,
         risk_threshold_m=settings.risk_threshold,
         correction_threshold=settings.correction_threshold,
     )

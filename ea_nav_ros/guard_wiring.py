@@ -85,11 +85,8 @@ class NodeGuard:
             stride=max(1, w // GUARD_RAYS_ACROSS),
         )
         key = (K.tobytes(), mount, config)
-        line = None
-        if key != self._key:
-            line = None if self._guard is None else 'depth guard rebuilt (camera or settings)'
+        if key != self._key:  # the first TF mount measurement, a new camera_info, a parameter
             self._guard = DepthGuard(settings.embodiment, K, mount, config)
             self._key = key
         self._guard.set_embodiment(settings.embodiment)
-        out = self._guard.apply(decision, depth, pose, pair.depth.stamp_ns * 1e-9)
-        return out, line
+        return self._guard.apply(decision, depth, pose, pair.depth.stamp_ns * 1e-9), None

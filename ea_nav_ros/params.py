@@ -28,10 +28,8 @@ from rclpy.parameter import Parameter
 
 from ea_nav_core.checkpoints import default_checkpoint_path
 from ea_nav_core.control import (
-    DEFAULT_CORRECTION_MIN_CLEARANCE_M,
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_GOAL_TOLERANCE_M,
-    DEFAULT_RISK_SPEED_FLOOR,
     DEFAULT_RISK_THRESHOLD_M,
 )
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
@@ -97,9 +95,9 @@ class NodeSettings:
     goal_capture_radius: float = DEFAULT_GOAL_CAPTURE_RADIUS_M
     # m: a correction bin needs this predicted clearance along its plan (ea_nav_core.control);
     # negative: off (the paper's rule, p > tau alone)
-    correction_min_clearance: float = DEFAULT_CORRECTION_MIN_CLEARANCE_M
+    correction_min_clearance: float = -1.0
     # fraction: the forward speed cap never goes below it near predicted obstacles; 1: no cap
-    risk_speed_floor: float = DEFAULT_RISK_SPEED_FLOOR
+    risk_speed_floor: float = 1.0
     depth_guard: bool = True  # ea_nav_core.safety.DepthGuard checks every command
     depth_guard_margin: float = DEFAULT_GUARD_MARGIN_M  # m the guard's sweep must keep
 
@@ -214,7 +212,7 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             ),
         ),
         'correction_min_clearance': (
-            DEFAULT_CORRECTION_MIN_CLEARANCE_M,
+            -1.0,
             _double(
                 'A correction bin is taken only when Spatial Perception also predicts at least '
                 'this clearance [m] along its rotated plan; no such bin: stop and turn in place. '
@@ -224,7 +222,7 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             ),
         ),
         'risk_speed_floor': (
-            DEFAULT_RISK_SPEED_FLOOR,
+            1.0,
             _double(
                 "The forward speed is capped at max_linear_speed x the final plan's predicted "
                 'clearance / risk_threshold, never below this fraction of max_linear_speed; '

@@ -179,7 +179,6 @@ def test_plan_and_decide_steps_only_when_a_plan_is_needed():
             'correction_threshold': None,
             'max_linear_speed': 0.3,
             'max_angular_speed': 1.5,
-            'correction_min_clearance_m': 0.1,
         }
     ]
 
@@ -421,10 +420,10 @@ def test_risk_speed_cap_scales_with_the_predicted_clearance_worked_by_hand():
 
 
 def test_verified_correction_settings_reach_the_policy_and_are_checked():
-    assert LIMITS.policy_kwargs()['correction_min_clearance_m'] == pytest.approx(0.1)
-    off = ControlSettings(
-        max_linear_speed=0.3, max_angular_speed=1.5, correction_min_clearance_m=None
+    assert 'correction_min_clearance_m' not in LIMITS.policy_kwargs()  # off by default
+    on = ControlSettings(
+        max_linear_speed=0.3, max_angular_speed=1.5, correction_min_clearance_m=0.1
     )
-    assert 'correction_min_clearance_m' not in off.policy_kwargs()
+    assert on.policy_kwargs()['correction_min_clearance_m'] == pytest.approx(0.1)
     with pytest.raises(ValueError, match='correction_min_clearance_m'):
         ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5, correction_min_clearance_m=-1)

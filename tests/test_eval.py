@@ -146,8 +146,8 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'ours_stoponly',
         'ours_nocorr',
         'ours_nocapture',
-        'ours_unverified',
         'ours_noguard',
+        'ours_verified',
         'ours_notoken',
         'expert',
         'reactive',
@@ -157,7 +157,7 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
     assert cell['success'] + cell['collided'] + cell['timeout'] == 1
     assert nav['turtlebot4']['hard']['ours_stoponly']['corrections'] == 0
     assert 'ours_corr-ours_stoponly' in summary['navigation']['effects']['go2']
-    assert 'ours_corr-ours_unverified' in summary['navigation']['effects']['go2']
+    assert 'ours_corr-ours_noguard' in summary['navigation']['effects']['go2']
     emb = summary['embodiment']
     assert set(emb['overall']) == {'ours_corr', 'expert'}
     assert len(emb['cells']) == 2 * 2 * 3 * 3  # methods x robots x kinds x sizes

@@ -17,10 +17,10 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
 - ``ours_nocorr``: ours, ``use_correction`` off (risky plans are driven as predicted);
 - ``ours_nocapture``: ours with correction, goal capture off (``goal_capture_radius_m`` 0: the
   plan is driven up to the goal; ``ea_nav_core.control``);
-- ``ours_unverified``: ours with correction by the paper's rule alone: a bin is feasible when
-  p > tau, with no Spatial Perception check of the rotated plan, no risk speed cap and no depth
-  guard (``correction_min_clearance_m`` and ``risk_speed_floor`` None; ``ea_nav_core.control``);
-- ``ours_noguard``: ours with correction, the depth guard off (``ea_nav_core.safety``);
+- ``ours_noguard``: ours with correction, the depth guard off (``ea_nav_core.safety``): the
+  policy's own decisions alone, as deployed before 2026-12-21;
+- ``ours_verified``: ours with correction and the guard, plus the two options that are off by
+  default: verified correction (0.1 m) and the risk speed cap (0.2; ``ea_nav_core.control``);
 - ``ours_notoken``: the token-free model with correction (only with ``no_token_checkpoint``);
 - ``reactive``: the depth-only reactive baseline;
 - ``expert``: the privileged expert (true map and pose), the upper bound.
@@ -40,8 +40,8 @@ METHODS = (
     'ours_stoponly',
     'ours_nocorr',
     'ours_nocapture',
-    'ours_unverified',
     'ours_noguard',
+    'ours_verified',
     'ours_notoken',
     'reactive',
     'expert',

@@ -44,8 +44,8 @@ NAV_METHODS = {
     'ours_stoponly': 'Ours (stop-turn only)',
     'ours_nocorr': 'Ours (w/o corr)',
     'ours_nocapture': 'Ours (w/ corr, w/o goal capture)',
-    'ours_unverified': "Ours (paper's rule: unverified correction, no speed cap, no guard)",
     'ours_noguard': 'Ours (w/ corr, w/o depth guard)',
+    'ours_verified': 'Ours (w/ corr, guard, verified correction and speed cap)',
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
     'reactive': 'Depth-only reactive',
     'expert': 'Privileged expert (upper bound)',
@@ -271,9 +271,8 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
         ('ours_stoponly', 'ours_nocorr', "the stop turn's effect"),
         ('ours_corr', 'ours_nocorr', "correction + stop turn together (the paper's ablation)"),
         ('ours_corr', 'ours_nocapture', "goal capture's own effect"),
-        ('ours_corr', 'ours_unverified', "everything added to the paper's correction rule"),
         ('ours_corr', 'ours_noguard', "the depth guard's own effect"),
-        ('ours_noguard', 'ours_unverified', 'the verified correction and speed cap together'),
+        ('ours_verified', 'ours_corr', 'verified correction and the speed cap (off by default)'),
     ]
     effects: dict = {}
     for a, b, what in pairs:

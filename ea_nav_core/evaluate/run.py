@@ -74,6 +74,7 @@ def _tau(cfg: EvalConfig, path: str) -> float:
 
 def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float) -> dict:
     """The learned methods of the closed loop as ``parallel.PolicySpec`` (by method key)."""
+    from ea_nav_core.control import TRIED_CORRECTION_MIN_CLEARANCE_M, TRIED_RISK_SPEED_FLOOR
     from ea_nav_core.evaluate.parallel import PolicySpec
     from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD
 
@@ -82,14 +83,13 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
         'ours_stoponly': PolicySpec(ours_path, tau_ours, True, 'stop_only'),
         'ours_nocorr': PolicySpec(ours_path, tau_ours, False, 'full'),
         'ours_nocapture': PolicySpec(ours_path, tau_ours, True, 'full', goal_capture_radius_m=0.0),
-        'ours_unverified': PolicySpec(
+        'ours_verified': PolicySpec(
             ours_path,
             tau_ours,
             True,
             'full',
-            correction_min_clearance_m=None,
-            risk_speed_floor=None,
-            depth_guard=False,
+            correction_min_clearance_m=TRIED_CORRECTION_MIN_CLEARANCE_M,
+            risk_speed_floor=TRIED_RISK_SPEED_FLOOR,
         ),
         'ours_noguard': PolicySpec(ours_path, tau_ours, True, 'full', depth_guard=False),
     }
