@@ -31,8 +31,9 @@ smallest predicted distance is >= ``correction_min_clearance_m``; the bin is the
 |angle| among those (``decode_correction`` on the masked p), and its distances are the final
 plan's. No such bin: a stop turn, whose side is that of the bin with the most predicted clearance
 (``clearest_side``; bin 0 falls back to ``stop_turn_side``), so the turn goes where the
-corrections were heading. ``ea_nav_core.control`` sets it for the node and the evaluation
-(``DEFAULT_CORRECTION_MIN_CLEARANCE_M``).
+corrections were heading. ``ea_nav_core.control`` passes it for the node and the evaluation;
+it is off there too by default (README, "Obstacle safety": it made the small body shun narrow
+gaps).
 
 Stop turn (risky, correction on, no bin with p > tau): the final plan keeps every waypoint at
 the origin and v = 0 exactly, and turns in place at ``stop_turn_rate_rad_s`` (default
