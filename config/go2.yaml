@@ -51,6 +51,7 @@ ea_nav:
     risk_speed_floor: 1.0
     # Check every command against the obstacles seen in depth (needs camera_info).
     depth_guard: true
+    # Clearance [m] the depth guard keeps between the footprint and what depth saw.
     depth_guard_margin: 0.05
     # Publish geometry_msgs/TwistStamped (Nav2 Jazzy style) instead of Twist on cmd_vel.
     cmd_vel_stamped: false
