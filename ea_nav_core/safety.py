@@ -161,21 +161,14 @@ class DepthGuard:
         self.K = np.asarray(K, np.float64)
         self.mount = mount
         self.config = config or GuardConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every remembered point."""
         self._xy = np.zeros((0, 2))  # remembered points, odom frame, one per cell
         self._keys = np.zeros(0, np.int64)  # their cells
         self._seen = np.zeros(0)  # the stamp each cell was last seen at, s
-        self._last_stamp: float | None = None
-
-    def reset(self) -> None:
-        self._xy = np.zeros((0, 2))
-        self._keys = np.zeros(0, np.int64)
-        self._seen = np.zeros(0)
-        self._last_stamp = None
-
-    @property
-    def last_stamp(self) -> float | None:
-        """The stamp of the last depth frame added (None: none since the last reset)."""
-        return self._last_stamp
+        self._last_stamp: float | None = None  # of the last depth frame added
 
     def set_embodiment(self, embodiment: Embodiment) -> None:
         """A new body: the remembered points were filtered for the old one, so forget them."""
@@ -198,8 +191,9 @@ class DepthGuard:
         z = pts[:, 2]
         keep = (z > e.max_traversable_height + cfg.floor_margin_m) & (z <= e.height)
         new = base_to_odom(pts[keep, :2], odom_pose) if keep.any() else np.zeros((0, 2))
+        new_keys = self._cells(new)
         xy = np.concatenate([new, self._xy])  # new points first: they win their cell
-        keys = np.concatenate([self._cells(new), self._keys])
+        keys = np.concatenate([new_keys, self._keys])
         seen = np.concatenate([np.full(len(new), stamp_s), self._seen])
         _, first = np.unique(keys, return_index=True)
         xy, keys, seen = xy[first], keys[first], seen[first]
@@ -207,7 +201,7 @@ class DepthGuard:
         fresh = seen >= stamp_s - cfg.memory_s
         keep_old = near & fresh
         self._xy, self._keys, self._seen = xy[keep_old], keys[keep_old], seen[keep_old]
-        return int(len(np.unique(self._cells(new))))
+        return int(len(np.unique(new_keys)))
 
     def _cells(self, xy: np.ndarray) -> np.ndarray:
         c = np.floor(np.asarray(xy) / self.config.resolution_m).astype(np.int64)
