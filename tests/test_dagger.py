@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from policy_doubles import ForwardPolicy
 
 from ea_nav_core.data.exact_labels import box_outline_points, exact_frame_labels
 from ea_nav_core.data.records import EpisodeRecord
@@ -183,3 +184,47 @@ def test_embodiment_of_records_is_used_for_exact_labels():
     long_body = Embodiment(0.8, 0.3, 0.35, 0.015)
     res = exact_frame_labels(rec, 0, TIMING, 0, max_risk=0, embodiment=long_body)
     assert np.allclose(res.original.distances, 1.4 - 0.4 - 0.1 * np.arange(1, 9), atol=1e-3)
+
+
+def test_planner_finds_a_way_out_for_a_long_body_beside_a_wall_only_with_a_free_start():
+    # a 0.8 m long body whose centre is 0.23 m from a wall's face, the goal straight away from
+    # the wall: the path's first poses (headed along the path) reach into the wall, and
+    # blocking the cells around them walls the start in; exempting them leaves the way out
+    wall = Box((0.0, 0.5, 0.5), (4.0, 0.05, 0.5))  # face at y = 0.45
+    world = World('easy', 0, (wall,), (0.0, 0.22, 0.0), (0.0, -3.0), (-5, 5, -5, 5))
+    body = Embodiment(0.8, 0.3, 0.35, 0.015)
+    assert PathPlanner(world, body).path_from((0.0, 0.22)) is None
+    path = PathPlanner(world, body).path_from((0.0, 0.22), free_start_m=0.45)
+    assert path is not None and path[-1, 1] == pytest.approx(-3.0)
+    # the exemption is only near the start: the rest of the path clears the wall
+    far = np.hypot(*(path - path[0]).T) > 0.45
+    assert np.all(path[far, 1] < 0.45 - 0.4)
+
+
+def _wall_ahead_world():
+    wall = Box((1.5, 0.0, 0.5), (0.1, 2.0, 0.5))
+    return World('easy', 0, (wall,), (0.0, 0.0, 0.0), (4.0, 0.0), (-5, 5, -5, 5))
+
+
+def test_dagger_rollout_through_the_depth_guard_stops_short_of_a_wall_it_drives_at():
+    # a plan that always drives straight at a wall: without the guard the rollout collides;
+    # through the node's depth guard it does not, and every state the guard held the body in
+    # is labelled by the expert (the way round the wall)
+    from ea_nav_core.policy import Policy
+    from ea_nav_core.train.dagger import dagger_episode
+
+    cfg = Policy.load('ea_nav_core/checkpoints/ea_nav_tiny.safetensors').cfg
+    spec = dataclasses.replace(episode_spec(3, 0, ('easy',), ('turtlebot4',)), body=TB4)
+    world = _wall_ahead_world()
+    plain = dagger_episode(ForwardPolicy(cfg=cfg), spec, 0.0, 32, 0, world=world)
+    assert bool(plain['collided']) and not bool(plain['guard'])
+    guarded = dagger_episode(ForwardPolicy(cfg=cfg), spec, 0.0, 32, 0, guard=True, world=world)
+    assert not bool(guarded['collided']) and bool(guarded['guard'])
+    n = len(guarded['pose'])
+    assert n > len(plain['pose'])  # held, not ended: the states in front of the wall are there
+    assert guarded['label_poses'].shape == (n, 8, 3)
+    near = guarded['pose'][:, 0] > 1.5 - 0.05 - TB4.embodiment.length / 2 - 0.4
+    assert near.sum() > 10
+    # there the expert's plan leaves sideways, round the wall's end
+    lateral = np.abs(guarded['label_poses'][near, -1, 1] - guarded['pose'][near, 1])
+    assert np.median(lateral) > 0.1

@@ -13,6 +13,7 @@ import time
 
 import pytest
 from nav_msgs.msg import Odometry, Path
+from policy_doubles import ForwardPolicy
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
@@ -360,40 +361,6 @@ def test_correction_threshold_defaults_to_the_checkpoints_calibrated_tau(tmp_pat
         )
         executor.add_node(explicit)
         assert explicit.settings.correction_threshold == 0.3
-
-
-class ForwardPolicy:
-    """A policy object whose every plan drives straight at 0.3 m/s with no risk predicted
-    (the node clamps it to the robot's max_linear_speed)."""
-
-    correction_threshold = 0.5
-
-    def reset(self) -> None:
-        pass
-
-    def step(self, rgb, depth_m, goal_xy, embodiment, stamp_s, **kwargs):
-        import numpy as np
-
-        from ea_nav_core.policy import Plan
-
-        wp = np.stack([0.06 * np.arange(1, 9), np.zeros(8)], axis=1)
-        act = np.tile([0.3, 0.0], (8, 1))
-        return Plan(
-            wp,
-            act,
-            np.ones(8),
-            wp,
-            act,
-            np.ones(8),
-            False,
-            None,
-            None,
-            False,
-            (0.3, 0.0),
-            True,
-            0.0,
-            stamp_s,
-        )
 
 
 def test_depth_guard_holds_back_a_drive_into_a_wall_seen_in_depth():

@@ -40,7 +40,8 @@ def test_rebuild_runs_every_step_and_resumes(tmp_path):
 
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
-    checkpoint, with their own bodies and the round BC's own peak lr."""
+    checkpoint, with their own bodies, the round BC's own peak lr and the rollouts' controller
+    (the depth guard and the correction gate on)."""
     base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
                 dagger_steps=2, stage2_steps=2, label_stride=12, val_episodes=1, batch_size=4,
                 progress=False)  # fmt: skip
@@ -52,6 +53,8 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
         first_round=2,
         dagger_robots=['go2'],
         dagger_lr_max=2e-4,
+        dagger_guard=True,
+        dagger_correction=True,
         **base,
     )
     final = rebuild(cfg)
@@ -63,6 +66,9 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
     assert round_cfg['data'][-1].endswith('dagger_2') and len(round_cfg['data']) == 2
     ep = np.load(tmp_path / 'b' / 'data' / 'dagger_2' / 'episode_00000.npz')
     assert float(ep['beta']) == 0.25
+    assert bool(ep['guard']) and bool(ep['use_correction'])
+    first_round = np.load(tmp_path / 'a' / 'data' / 'dagger_1' / 'episode_00000.npz')
+    assert not bool(first_round['guard']) and not bool(first_round['use_correction'])
     assert json.loads(read_metadata(final)['train_data'])[-1].endswith('dagger_2')
 
 

@@ -24,12 +24,29 @@ from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.evaluate.reactive import ReactiveController
 from ea_nav_core.sim.expert import Expert
 
-__all__ = ['PolicyController', 'ExpertController', 'ReactiveController', 'path_length_m']
+__all__ = [
+    'PolicyController',
+    'ExpertController',
+    'ReactiveController',
+    'path_length_m',
+    'simulated_depth_guard',
+]
 
 
 def path_length_m(path_xy) -> float:
     p = np.asarray(path_xy, np.float64)
     return float(np.sum(np.hypot(*np.diff(p, axis=0).T))) if len(p) > 1 else 0.0
+
+
+def simulated_depth_guard(profile: RobotProfile, image_size: int):
+    """The node's depth guard (``ea_nav_core.safety``) for the simulator's square camera on
+    ``profile`` (intrinsics of ``sim.camera``, the mount of ``closed_loop.camera_mount``)."""
+    from ea_nav_core.evaluate.closed_loop import camera_mount
+    from ea_nav_core.safety import DepthGuard, guard_config
+    from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
+
+    K = intrinsics_matrix(CameraConfig(width=image_size, height=image_size))
+    return DepthGuard(profile.embodiment, K, camera_mount(profile), guard_config(profile))
 
 
 class ExpertController:

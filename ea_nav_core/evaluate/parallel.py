@@ -114,6 +114,7 @@ def make_controller(method: str, profile, world, image_size: int):
         ExpertController,
         PolicyController,
         ReactiveController,
+        simulated_depth_guard,
     )
     from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
 
@@ -126,17 +127,7 @@ def make_controller(method: str, profile, world, image_size: int):
     if spec is None:
         raise KeyError(f'method {method!r} has no policy spec in this worker')
     policy = _STATE['policies'][(spec.checkpoint, float(spec.tau))]
-    guard = None
-    if spec.depth_guard:
-        from ea_nav_core.safety import DepthGuard, guard_config
-
-        K = intrinsics_matrix(CameraConfig(width=image_size, height=image_size))
-        guard = DepthGuard(
-            profile.embodiment,
-            K,
-            camera_mount(profile),
-            guard_config(profile),
-        )
+    guard = simulated_depth_guard(profile, image_size) if spec.depth_guard else None
     return PolicyController(
         policy,
         profile,

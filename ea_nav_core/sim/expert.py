@@ -118,8 +118,15 @@ class PathPlanner:
         )
         self._field_start = start_cell
 
-    def path_from(self, start_xy) -> np.ndarray | None:
-        """(N, 2) world-frame path from ``start_xy`` to the goal, or None if none exists."""
+    def path_from(self, start_xy, free_start_m: float = 0.0) -> np.ndarray | None:
+        """(N, 2) world-frame path from ``start_xy`` to the goal, or None if none exists.
+
+        ``free_start_m``: path poses within this distance of the start are not checked for
+        footprint overlap. For a start next to a wall (a state the policy reached, where the
+        depth guard holds the body a few cm off it) the first poses, headed along the path
+        rather than as the body stands, overlap the wall; blocking the cells around them walls
+        the start in and no path is left. The tracker that follows the path checks the true
+        footprint there (``PurePursuit(boxes=...)``)."""
         start_cell = self.cell(start_xy)
         ny, goal = self.ny, self._idx[self._goal_cell]
         # the start cell is forced free: a field solved for another start may not reach it
@@ -143,6 +150,9 @@ class PathPlanner:
                 self.embodiment.length + grow,
                 self.embodiment.width + grow,
             )
+            if free_start_m > 0.0:
+                near = np.hypot(*(poses[1:-1, :2] - poses[0, :2]).T) < free_start_m
+                bad &= ~near
             if not bad.any():
                 return path
             for k in np.flatnonzero(bad) + 1:  # block cells around overlapping poses, again
@@ -288,8 +298,11 @@ def expert_plan(
     """What the expert would do from ``pose`` (world x, y, yaw) moving at (v m/s, w rad/s):
     a fresh plan from there, tracked for ``steps`` control steps of ``dt_s`` with the body's
     limits. Returns ((steps, 3) world-frame poses after each step, the first (v, w) command),
-    or None when no path exists from ``pose`` (DAgger's label of a state the policy reached)."""
-    path = planner.path_from(pose[:2])
+    or None when no path exists from ``pose`` (DAgger's label of a state the policy reached).
+    Poses within half the body's diagonal of ``pose`` are exempt from the planner's footprint
+    check (``PathPlanner.path_from``'s ``free_start_m``): the body may stand next to a wall."""
+    e = planner.embodiment
+    path = planner.path_from(pose[:2], free_start_m=0.5 * math.hypot(e.length, e.width))
     if path is None:
         return None
     tracker = PurePursuit(path, body, dt_s, boxes=planner.packed)

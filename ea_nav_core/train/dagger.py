@@ -8,17 +8,25 @@ expert wants a sharp turn most of the time and the cloned policy has never seen 
 
 One DAgger episode: a world and a body drawn like the expert episodes
 (``sim.episodes.episode_spec``, with random start headings), the policy drives through the
-same decision code the node runs (``evaluate.controllers.PolicyController``, correction off:
-the action branch is what is being taught); at each 0.1 s tick, with probability ``beta`` the
-expert's command is executed instead (the usual DAgger mixture, so early rounds stay near the
-expert's path). Every tick is recorded with the expert's plan from the true pose and velocity
-(``sim.expert.expert_plan``: a fresh plan on the true, body-aware map, tracked with the body's
-limits) as ``label_poses`` (T, H, 3), odom frame (the simulator runs without drift, so odom is
-the world frame). The episode ends on arrival, collision, at the step limit, or where the
-expert has no path from the state.
+same decision code the node runs (``evaluate.controllers.PolicyController``); at each 0.1 s
+tick, with probability ``beta`` the expert's command is executed instead (the usual DAgger
+mixture, so early rounds stay near the expert's path). Every tick is recorded with the
+expert's plan from the true pose and velocity (``sim.expert.expert_plan``: a fresh plan on the
+true, body-aware map, tracked with the body's limits) as ``label_poses`` (T, H, 3), odom frame
+(the simulator runs without drift, so odom is the world frame). The episode ends on arrival,
+collision, at the step limit, or where the expert has no path from the state.
 
-Files: ``episode_NNNNN.npz`` with the keys of ``sim.episodes`` plus ``label_poses``, ``beta``;
-written atomically, existing files are kept (a killed round resumes).
+What drives: ``guard`` puts the node's depth guard (``ea_nav_core.safety``) after each
+decision, ``use_correction`` turns the Risk-Aware Correction gate on. Rounds 1-4 of the shipped
+checkpoint ran with neither (the action branch alone). Since the node runs the guard, its
+failures are no longer collisions but stalls: the guard holds the body in front of a gap it
+does not fit or a wall indoors, and the action branch keeps asking to go on. Only rollouts
+with the guard visit those states, so the expert can label the way out of them (turn to the
+detour, find the door).
+
+Files: ``episode_NNNNN.npz`` with the keys of ``sim.episodes`` plus ``label_poses``, ``beta``,
+``guard``, ``use_correction``, ``fresh_plans``; written atomically, existing files are kept
+(a killed round resumes).
 """
 
 from __future__ import annotations
@@ -42,10 +50,21 @@ def _worker_init(checkpoint: str, threads: int) -> None:
     _STATE['policy'] = Policy.load(checkpoint)
 
 
-def dagger_episode(policy, spec, beta: float, image_size: int, seed: int) -> dict[str, np.ndarray]:
-    """Arrays of one DAgger episode of ``spec`` (an ``episodes.EpisodeSpec``)."""
+def dagger_episode(
+    policy,
+    spec,
+    beta: float,
+    image_size: int,
+    seed: int,
+    guard: bool = False,
+    use_correction: bool = False,
+    world=None,
+) -> dict[str, np.ndarray]:
+    """Arrays of one DAgger episode of ``spec`` (an ``episodes.EpisodeSpec``); ``guard`` and
+    ``use_correction``: the controller the policy drives through (module docstring);
+    ``world``: a ``sim.worlds.World`` to use instead of the spec's."""
     from ea_nav_core.evaluate.closed_loop import Observation, step_limit
-    from ea_nav_core.evaluate.controllers import PolicyController
+    from ea_nav_core.evaluate.controllers import PolicyController, simulated_depth_guard
     from ea_nav_core.frames import odom_to_base
     from ea_nav_core.sim.camera import CameraConfig
     from ea_nav_core.sim.episodes import episode_metadata, spec_world
@@ -53,22 +72,37 @@ def dagger_episode(policy, spec, beta: float, image_size: int, seed: int) -> dic
     from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
     from ea_nav_core.sim.worlds import route_taken
 
-    world = spec_world(spec)
+    world = spec_world(spec) if world is None else world
     body = spec.body
     camera = CameraConfig(image_size, image_size)
     sim = Simulator(world, body, camera, seed=seed)
     planner = PathPlanner(world, body.embodiment)
     cfg = policy.cfg
     stride = int(round(cfg.horizon_dt_s / CONTROL_DT_S))
-    controller = PolicyController(policy, body, use_correction=False, name='dagger')
+    controller = PolicyController(
+        policy,
+        body,
+        use_correction=use_correction,
+        name='dagger',
+        guard=simulated_depth_guard(body, image_size) if guard else None,
+    )
     controller.reset()
     rng = np.random.default_rng([seed, 17])
     rows: dict[str, list] = {k: [] for k in ('rgb', 'depth', 'pose', 'action', 'label')}
     trail = [sim.pose[:2]]
+    fresh = 0  # fresh planner maps asked for
     for _ in range(step_limit(world, body, CONTROL_DT_S)):
         plan = expert_plan(
             planner, body, sim.pose, sim.v, sim.w, cfg.horizon * stride, CONTROL_DT_S
         )
+        if plan is None:
+            # the planner keeps the cells it blocked for earlier states; near a wall (where
+            # the depth guard holds the body) they can wall the body in, so ask a fresh map
+            fresh += 1
+            planner = PathPlanner(world, body.embodiment)
+            plan = expert_plan(
+                planner, body, sim.pose, sim.v, sim.w, cfg.horizon * stride, CONTROL_DT_S
+            )
         if plan is None:
             break
         poses, expert_cmd = plan
@@ -100,14 +134,17 @@ def dagger_episode(policy, spec, beta: float, image_size: int, seed: int) -> dic
         'collided': np.bool_(sim.collision_count > 0),
         'route': np.str_(route_taken(world, np.array(trail)) or ''),
         'beta': np.float32(beta),
+        'guard': np.bool_(guard),
+        'fresh_plans': np.int32(fresh),
+        'use_correction': np.bool_(use_correction),
     }
 
 
 def _write(job) -> tuple[bool, bool, int]:
-    path, spec, beta, image_size, seed = job
+    path, spec, beta, image_size, seed, guard, use_correction = job
     from ea_nav_core.sim.episodes import write_npz_atomic
 
-    data = dagger_episode(_STATE['policy'], spec, beta, image_size, seed)
+    data = dagger_episode(_STATE['policy'], spec, beta, image_size, seed, guard, use_correction)
     write_npz_atomic(path, data)
     return bool(data['success']), bool(data['collided']), len(data['pose'])
 
@@ -124,11 +161,14 @@ def generate_dagger_round(
     workers: int = 2,
     random_heading_prob: float = 0.5,
     progress: bool = True,
+    guard: bool = False,
+    use_correction: bool = False,
 ) -> dict:
     """Write ``n`` DAgger episodes of the policy in ``checkpoint`` to ``out_dir``.
 
     Episode i draws its world and body from (``seed``, i) as ``sim.episodes`` does; ``beta``:
-    probability of executing the expert's command at a tick. Returns counts.
+    probability of executing the expert's command at a tick; ``guard``, ``use_correction``: the
+    controller the policy drives through (module docstring). Returns counts.
     """
     from tqdm import tqdm
 
@@ -147,6 +187,8 @@ def generate_dagger_round(
             beta,
             image_size,
             seed * 100_003 + i,
+            guard,
+            use_correction,
         )
         for i in todo
     ]

@@ -11,7 +11,10 @@ training steps resume from their own ``state.safetensors``):
 3. ``dagger_<r>``: for each DAgger round r = 1..R, the latest checkpoint drives
    ``dagger_episodes`` new episodes (``train.dagger``; the expert's command is executed with
    probability ``beta_r = dagger_beta0 / 2**(r-1)``) and every state is labelled by the expert;
-   then BC continues from that checkpoint on the expert data plus every round so far.
+   then BC continues from that checkpoint on the expert data plus every round so far. The
+   rollouts drive through the action branch alone, or with ``dagger_guard`` through the node's
+   depth guard and with ``dagger_correction`` the correction gate too (the states the deployed
+   controller reaches: held in front of an obstacle rather than colliding with it).
 4. ``stage2``: Spatial Perception and Risk-Aware Correction (``finetune``, encoders frozen), on
    the same data, labels from the simulator's exact geometry (``data.exact_labels``).
 5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``),
@@ -75,6 +78,10 @@ class RebuildConfig:
     dagger_kinds: list[str] = field(default_factory=lambda: list(KIND_MIX))
     # bodies the DAgger rollouts draw from (default: the expert data's mix)
     dagger_robots: list[str] = field(default_factory=lambda: list(ROBOT_MIX))
+    # the controller DAgger rollouts drive through: the node's depth guard after each decision,
+    # the correction gate (train.dagger). Both off for rounds 1-4 of the shipped checkpoint
+    dagger_guard: bool = False
+    dagger_correction: bool = False
     # continue from a trained checkpoint instead of stage 1: the DAgger rounds first_round ..
     # dagger_rounds start from it (their seeds and betas are those of their round numbers), and
     # their BC runs on the expert data and those rounds only (model card, "r5")
@@ -227,6 +234,8 @@ def rebuild(cfg: RebuildConfig) -> Path:
             beta=beta,
             workers=cfg.workers,
             progress=cfg.progress,
+            guard=cfg.dagger_guard,
+            use_correction=cfg.dagger_correction,
         )
         data.append(str(round_dir))
         had = _trained(out / f'dagger_{r}') and counts['new'] == 0
