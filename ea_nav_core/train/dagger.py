@@ -25,7 +25,7 @@ with the guard visit those states, so the expert can label the way out of them (
 detour, find the door).
 
 Files: ``episode_NNNNN.npz`` with the keys of ``sim.episodes`` plus ``label_poses``, ``beta``,
-``guard``, ``use_correction``, ``fresh_plans``; written atomically, existing files are kept
+``guard``, ``use_correction``; written atomically, existing files are kept
 (a killed round resumes).
 """
 
@@ -90,19 +90,10 @@ def dagger_episode(
     rng = np.random.default_rng([seed, 17])
     rows: dict[str, list] = {k: [] for k in ('rgb', 'depth', 'pose', 'action', 'label')}
     trail = [sim.pose[:2]]
-    fresh = 0  # fresh planner maps asked for
     for _ in range(step_limit(world, body, CONTROL_DT_S)):
         plan = expert_plan(
             planner, body, sim.pose, sim.v, sim.w, cfg.horizon * stride, CONTROL_DT_S
         )
-        if plan is None:
-            # the planner keeps the cells it blocked for earlier states; near a wall (where
-            # the depth guard holds the body) they can wall the body in, so ask a fresh map
-            fresh += 1
-            planner = PathPlanner(world, body.embodiment)
-            plan = expert_plan(
-                planner, body, sim.pose, sim.v, sim.w, cfg.horizon * stride, CONTROL_DT_S
-            )
         if plan is None:
             break
         poses, expert_cmd = plan
@@ -135,7 +126,6 @@ def dagger_episode(
         'route': np.str_(route_taken(world, np.array(trail)) or ''),
         'beta': np.float32(beta),
         'guard': np.bool_(guard),
-        'fresh_plans': np.int32(fresh),
         'use_correction': np.bool_(use_correction),
     }
 
