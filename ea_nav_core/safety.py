@@ -18,11 +18,21 @@ body that dithered in front of an obstacle for longer than a short memory held i
 Check. A command (v, w) is followed as a unicycle arc for the distance the body needs to stop
 from v (``latency_s`` x v + v^2 / (2 ``decel_m_s2``)) plus ``margin_m``, or, with v = 0, through
 the turn of ``turn_check_s`` x w; the footprint (the embodiment's length x width about the base
-origin) is swept along it, the start pose left out. The command is unsafe when the smallest
-clearance along the sweep is under ``margin_m``; once the body is already inside the margin, a
-command must gain ``escape_gain_m`` of clearance along its sweep (so it can back off an obstacle
-it is close to, but not creep along or into it: the measured failure of a 'no closer than now'
-rule, where each tick's small move shaved off a few millimetres until contact).
+origin) is swept along it, the start pose left out. With ``track_velocity`` (the default) the
+sweep starts from the body's present velocity instead of from the command: the guard keeps an
+estimate of it (each command it sent, reached within the acceleration limits ``decel_m_s2`` and
+``angular_decel_rad_s2`` over the time between ticks), the command is approached from there
+within the same limits for ``latency_s`` (a turn in place: ``turn_check_s``), and then the body
+brakes to rest; plus ``margin_m`` ahead when it drives. The measured failure this closes: a
+body twice the TurtleBot 4's footprint at the posts of a narrow gap, turning right at 1.9 rad/s,
+was sent a left turn that the at-rest check called safe; it kept turning right while it
+decelerated (0.56 rad at 3.2 rad/s^2) and its corner hit the post.
+
+The command is unsafe when the smallest clearance along the sweep is under ``margin_m``; once
+the body is already inside the margin, a command must gain ``escape_gain_m`` of clearance along
+its sweep (so it can back off an obstacle it is close to, but not creep along or into it: the
+measured failure of a 'no closer than now' rule, where each tick's small move shaved off a few
+millimetres until contact).
 
 Fallback. An unsafe command is replaced by the first safe one of: v scaled by 0.5 and 0.25; a
 turn in place to the side of w at max(|w|, ``turn_rate_rad_s``); the same turn the other way;
@@ -56,6 +66,7 @@ __all__ = [
     'GuardResult',
     'arc_poses',
     'guard_config',
+    'motion_poses',
 ]
 
 DEFAULT_GUARD_MARGIN_M = 0.05  # the node's depth_guard_margin; gaps leave 0.055 m a side or more
@@ -82,6 +93,11 @@ class GuardConfig:
     escape_gain_m: float = 0.005  # inside the margin, a move must gain this much clearance
     turn_rate_rad_s: float = 0.75  # the slowest turn in place the fallback sends
     reverse_m_s: float = 0.0  # the fallback's back-off speed; 0: never reverse (see above)
+    angular_decel_rad_s2: float = 3.0  # the body's angular acceleration limit (track_velocity)
+    # sweep from the estimated present velocity (module docstring); False: every sweep starts
+    # at rest with the command reached at once (the guard before 2026-12-21)
+    track_velocity: bool = True
+    motion_dt_s: float = 0.02  # integration step of the velocity-tracking sweep
 
     def __post_init__(self) -> None:
         for name in (
@@ -98,11 +114,20 @@ class GuardConfig:
             'escape_gain_m',
             'turn_rate_rad_s',
             'reverse_m_s',
+            'angular_decel_rad_s2',
+            'motion_dt_s',
         ):
             value = float(getattr(self, name))
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f'GuardConfig.{name} must be finite and >= 0, got {value!r}')
-        for name in ('decel_m_s2', 'max_range_m', 'resolution_m', 'step_m'):
+        for name in (
+            'decel_m_s2',
+            'max_range_m',
+            'resolution_m',
+            'step_m',
+            'angular_decel_rad_s2',
+            'motion_dt_s',
+        ):
             if float(getattr(self, name)) <= 0:
                 raise ValueError(f'GuardConfig.{name} must be > 0')
         if int(self.stride) < 1:
@@ -110,11 +135,12 @@ class GuardConfig:
 
 
 def guard_config(profile, **changes) -> GuardConfig:
-    """The guard's settings for a robot profile (``embodiment.RobotProfile``): its braking, and
-    the stop turn's rate (half ``max_angular_speed``, as ``ea_nav_core.policy``'s stop turn);
-    ``changes`` override fields."""
+    """The guard's settings for a robot profile (``embodiment.RobotProfile``): its braking and
+    angular acceleration, and the stop turn's rate (half ``max_angular_speed``, as
+    ``ea_nav_core.policy``'s stop turn); ``changes`` override fields."""
     values = {
         'decel_m_s2': profile.max_linear_accel,
+        'angular_decel_rad_s2': profile.max_angular_accel,
         'turn_rate_rad_s': 0.5 * profile.max_angular_speed,
     }
     values.update(changes)
@@ -147,6 +173,57 @@ def _turn_poses(angle_rad: float, step_rad: float = math.radians(3.0)) -> np.nda
     return np.stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw], axis=1)
 
 
+def _approach(value: float, target: float, step: float) -> float:
+    return min(max(target, value - step), value + step)
+
+
+def motion_poses(v0: float, w0: float, v: float, w: float, hold_s: float, cfg: GuardConfig):
+    """(N, 3) poses (x, y, yaw) from the origin of a body moving at (v0, w0) that is sent (v, w)
+    for ``hold_s`` and then brakes to rest, each velocity changing within the config's
+    acceleration limits per ``motion_dt_s``; a pose is kept every ``step_m`` of travel or 3 deg
+    of turn (the start and the last included), and one ``margin_m`` ahead of the last when
+    the body drives (v != 0)."""
+    dt = cfg.motion_dt_s
+    dv, dw = cfg.decel_m_s2 * dt, cfg.angular_decel_rad_s2 * dt
+    step_rad = math.radians(3.0)
+    x = y = yaw = 0.0
+    cv, cw = float(v0), float(w0)
+    kept = [(0.0, 0.0, 0.0)]
+    t = 0.0
+    # phase 1 for hold_s, then braking until at rest (bounded: each step brings both nearer)
+    max_steps = (
+        int(math.ceil(hold_s / dt))
+        + int(math.ceil((abs(cv) + abs(v)) / dv + (abs(cw) + abs(w)) / dw))
+        + 2
+    )
+    for _ in range(max_steps):
+        holding = t < hold_s - 1e-12
+        tv, tw = (v, w) if holding else (0.0, 0.0)
+        cv, cw = _approach(cv, tv, dv), _approach(cw, tw, dw)
+        if not holding and abs(cv) <= _EPS and abs(cw) <= _EPS:
+            break
+        # exact arc of this step
+        if abs(cw) < 1e-9:
+            x, y = x + cv * dt * math.cos(yaw), y + cv * dt * math.sin(yaw)
+        else:
+            r = cv / cw
+            x += r * (math.sin(yaw + cw * dt) - math.sin(yaw))
+            y -= r * (math.cos(yaw + cw * dt) - math.cos(yaw))
+            yaw += cw * dt
+        t += dt
+        lx, ly, lyaw = kept[-1]
+        if math.hypot(x - lx, y - ly) >= cfg.step_m or abs(yaw - lyaw) >= step_rad:
+            kept.append((x, y, yaw))
+    if kept[-1] != (x, y, yaw):
+        kept.append((x, y, yaw))
+    if abs(v) > _EPS:
+        sign = 1.0 if v > 0 else -1.0
+        kept.append(
+            (x + sign * cfg.margin_m * math.cos(yaw), y + sign * cfg.margin_m * math.sin(yaw), yaw)
+        )
+    return np.array(kept, np.float64)
+
+
 class DepthGuard:
     """Remembers obstacle points from depth frames and checks commands against them."""
 
@@ -169,6 +246,9 @@ class DepthGuard:
         self._keys = np.zeros(0, np.int64)  # their cells
         self._seen = np.zeros(0)  # the stamp each cell was last seen at, s
         self._last_stamp: float | None = None  # of the last depth frame added
+        self.velocity = (0.0, 0.0)  # the body's estimated present (v, w) (track_velocity)
+        self._sent = (0.0, 0.0)  # the command the last apply sent
+        self._sent_stamp: float | None = None
 
     def set_embodiment(self, embodiment: Embodiment) -> None:
         """A new body: the remembered points were filtered for the old one, so forget them."""
@@ -217,9 +297,27 @@ class DepthGuard:
         """One control tick, the same for the node and the evaluation: remember the depth frame
         (once per stamp) taken at ``odom_pose``, then ``control.guarded`` on ``check`` of the
         decision's command. Returns the decision to send."""
-        if depth_m is not None and float(stamp_s) != self._last_stamp:
+        stamp_s = float(stamp_s)
+        if depth_m is not None and stamp_s != self._last_stamp:
             self.add_depth(depth_m, odom_pose, stamp_s)
-        return guarded(decision, self.check(decision.cmd, odom_pose))
+        self._advance_velocity(stamp_s)
+        out = guarded(decision, self.check(decision.cmd, odom_pose))
+        self._sent, self._sent_stamp = (float(out.cmd[0]), float(out.cmd[1])), stamp_s
+        return out
+
+    def _advance_velocity(self, stamp_s: float) -> None:
+        """The velocity estimate at ``stamp_s``: the last sent command approached within the
+        acceleration limits since it was sent (reset when time goes backwards)."""
+        if self._sent_stamp is None or stamp_s < self._sent_stamp:
+            self.velocity, self._sent_stamp = (0.0, 0.0), stamp_s
+            return
+        dt = stamp_s - self._sent_stamp
+        cfg = self.config
+        v, w = self.velocity
+        self.velocity = (
+            _approach(v, self._sent[0], cfg.decel_m_s2 * dt),
+            _approach(w, self._sent[1], cfg.angular_decel_rad_s2 * dt),
+        )
 
     def _sweep_clearance(self, pts: np.ndarray, poses: np.ndarray) -> float:
         e = self.embodiment
@@ -227,6 +325,9 @@ class DepthGuard:
 
     def _poses_for(self, v: float, w: float) -> np.ndarray:
         cfg = self.config
+        if cfg.track_velocity:
+            hold = cfg.latency_s if abs(v) > _EPS else max(cfg.latency_s, cfg.turn_check_s)
+            return motion_poses(*self.velocity, v, w, hold, cfg)
         if abs(v) > _EPS:
             speed = abs(v)
             length = cfg.latency_s * speed + speed * speed / (2.0 * cfg.decel_m_s2)

@@ -8,7 +8,7 @@ import pytest
 from ea_nav_core.control import ControlDecision, Level, State, guarded
 from ea_nav_core.embodiment import Embodiment
 from ea_nav_core.pointcloud import CameraMount
-from ea_nav_core.safety import DepthGuard, GuardConfig, arc_poses
+from ea_nav_core.safety import DepthGuard, GuardConfig, arc_poses, motion_poses
 from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
 
 TB4 = Embodiment.preset('turtlebot4')  # 0.342 x 0.339 m, P_max 0.015, H 0.351
@@ -168,3 +168,52 @@ def test_node_guard_stops_a_drive_into_a_wall_and_waits_for_camera_info():
     off = _node_settings(depth_guard=False)
     out, _ = node_guard.apply(drive, _pair(wall, 10**8), pose, off, K, (64, 64), mount)
     assert out is drive
+
+
+def test_motion_poses_start_from_the_present_velocity_and_brake_to_rest():
+    cfg = GuardConfig(decel_m_s2=1.0, angular_decel_rad_s2=3.0)
+    # from rest, a left turn held 0.3 s: 0.9 rad/s reached, 0.135 rad, then 0.135 rad braking
+    turn = motion_poses(0.0, 0.0, 0.0, 1.0, 0.3, cfg)
+    assert turn[-1, 2] == pytest.approx(0.27, abs=0.02)
+    assert np.allclose(turn[:, :2], 0.0)
+    # turning right at 1.9 rad/s and sent a left turn: it first keeps turning right while it
+    # decelerates (1.9^2 / 6 = 0.60 rad), which the at-rest sweep never saw
+    reversal = motion_poses(0.0, -1.9, 0.0, 0.95, 0.3, cfg)
+    assert reversal[:, 2].min() == pytest.approx(-0.60, abs=0.03)
+    # driving at 0.3 m/s, sent 0.3: 0.2 s at speed + 0.045 m braking + the margin ahead
+    drive = motion_poses(0.3, 0.0, 0.3, 0.0, 0.2, cfg)
+    assert drive[-1, 0] == pytest.approx(0.06 + 0.045 + cfg.margin_m, abs=0.01)
+    assert np.all(np.diff(drive[:, 0]) > 0)
+
+
+def test_a_turn_reversal_is_checked_with_the_turn_the_body_is_still_in():
+    # obstacle points in the right half of the view 0.25 m ahead of the centre (8 cm off the
+    # front edge): a left turn swings the right front corner into them, a right turn does not
+    def right_half_wall():
+        depth = np.full((64, 64), np.nan, np.float32)
+        depth[:, 32:] = 0.25 - MOUNT.x_m
+        return depth
+
+    g = guard()
+    g.add_depth(right_half_wall(), (0.0, 0.0, 0.0), 0.0)
+    assert not g.check((0.0, -0.95), (0.0, 0.0, 0.0)).changed  # from rest: safe
+    g.velocity = (0.0, 1.9)  # but the body is turning left fast: it keeps turning left first
+    result = g.check((0.0, -0.95), (0.0, 0.0, 0.0))
+    assert result.changed and result.cmd == (0.0, 0.0)
+    at_rest = guard(track_velocity=False)  # the guard before velocity tracking misses it
+    at_rest.add_depth(right_half_wall(), (0.0, 0.0, 0.0), 0.0)
+    at_rest.velocity = (0.0, 1.9)
+    assert not at_rest.check((0.0, -0.95), (0.0, 0.0, 0.0)).changed
+
+
+def test_velocity_estimate_follows_the_sent_commands_within_the_limits():
+    g = guard(decel_m_s2=1.0, angular_decel_rad_s2=3.0)
+    drive = ControlDecision((0.3, 1.0), State.DRIVING, Level.OK, 'driving to the goal')
+    g.apply(drive, None, (0.0, 0.0, 0.0), 10.0)
+    assert g.velocity == (0.0, 0.0)  # nothing sent before
+    g.apply(drive, None, (0.0, 0.0, 0.0), 10.1)
+    assert g.velocity == pytest.approx((0.1, 0.3))
+    g.apply(drive, None, (0.0, 0.0, 0.0), 11.0)
+    assert g.velocity == pytest.approx((0.3, 1.0))
+    g.apply(drive, None, (0.0, 0.0, 0.0), 5.0)  # time went backwards: at rest again
+    assert g.velocity == (0.0, 0.0)
