@@ -4,7 +4,8 @@ tick time beside it for scale.
     python benchmarks/guard_latency.py [--ticks 120] [--robots turtlebot4 go2]
 
 Drives each robot through an indoor world of the simulator (seed 720003, a fixed weave of
-commands) and times ``add_depth`` + ``check`` per tick at the evaluation's 64 x 64 depth, and at
+commands) and times ``add_depth`` + ``check`` per tick (sweeps from the body's velocity, and at
+64 x 64 also the at-rest sweep, ``track_velocity=False``) at the evaluation's 64 x 64 depth, and at
 640 x 480 (a second simulator in lockstep renders it) with the node's ray sampling
 (``ea_nav_ros.guard_wiring``: 64 rays across), against
 one ``Policy.step`` of the shipped tiny checkpoint on the same frames. Prints median / p90 ms and
@@ -51,13 +52,21 @@ def run(robot: str, ticks: int, policy: Policy) -> None:
         mount,
         guard_config(profile, stride=max(1, 640 // GUARD_RAYS_ACROSS)),
     )
-    t_small, t_big, t_policy = [], [], []
+    at_rest = DepthGuard(
+        profile.embodiment,
+        intrinsics_matrix(cam),
+        mount,
+        guard_config(profile, track_velocity=False),
+    )
+    t_small, t_big, t_rest, t_policy = [], [], [], []
     policy.reset()
     for i in range(ticks):
         rgb, depth = sim.render()
         _, big_depth = big_sim.render()
         cmd = (0.6 * profile.max_linear_speed, 0.8 * math.sin(0.15 * i))
-        for guard, depth_m, out in ((small, depth, t_small), (big, big_depth, t_big)):
+        runs = ((small, depth, t_small), (big, big_depth, t_big), (at_rest, depth, t_rest))
+        for guard, depth_m, out in runs:
+            guard.velocity = (sim.v, sim.w)  # what apply() estimates from the sent commands
             t0 = time.perf_counter()
             guard.add_depth(depth_m, sim.pose, sim.time_s)
             guard.check(cmd, sim.pose)
@@ -72,6 +81,8 @@ def run(robot: str, ticks: int, policy: Policy) -> None:
     print(f'{robot}:')
     print(f'  guard, 64 x 64 depth     {_stats(t_small)}  ({n_small} points)')
     print(f'  guard, 640 x 480 depth   {_stats(t_big)}  ({n_big} points)')
+    print(f'  guard, 64 x 64, at rest  {_stats(t_rest)}  (track_velocity=False)')
+    print(f'  velocity tracking / at rest, median: {np.median(t_small) / np.median(t_rest):.2f}')
     print(f'  Policy.step (tiny, fp32) {_stats(t_policy)}')
     ratio = np.median(t_small) / np.median(t_policy)
     print(f'  guard / policy tick, median: {ratio:.2f}')
