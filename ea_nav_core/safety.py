@@ -95,7 +95,7 @@ class GuardConfig:
     reverse_m_s: float = 0.0  # the fallback's back-off speed; 0: never reverse (see above)
     angular_decel_rad_s2: float = 3.0  # the body's angular acceleration limit (track_velocity)
     # sweep from the estimated present velocity (module docstring); False: every sweep starts
-    # at rest with the command reached at once (the guard before 2026-12-21)
+    # at rest with the command reached at once (the first guard, stop 19)
     track_velocity: bool = True
     motion_dt_s: float = 0.02  # integration step of the velocity-tracking sweep
 
