@@ -21,6 +21,7 @@ from msg_adapters.poses import quaternion_to_yaw, yaw_to_quaternion
 
 __all__ = [
     'base_to_odom',
+    'integrate_unicycle',
     'odom_to_base',
     'points_in_poses',
     'quaternion_to_yaw',
@@ -32,6 +33,20 @@ __all__ = [
 def wrap_angle(angle_rad):
     """``angle_rad`` [rad] wrapped into [-pi, pi); a float or an array of any shape."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def integrate_unicycle(x: float, y: float, yaw: float, v: float, w: float, dt_s: float):
+    """Exact constant-(v, w) arc over ``dt_s``: returns (x, y, yaw), yaw wrapped (the simulator's
+    body and the depth guard's sweep both step with it)."""
+    if abs(w) < 1e-9:
+        return x + v * dt_s * math.cos(yaw), y + v * dt_s * math.sin(yaw), yaw
+    yaw_new = yaw + w * dt_s
+    r = v / w
+    return (
+        x + r * (math.sin(yaw_new) - math.sin(yaw)),
+        y - r * (math.cos(yaw_new) - math.cos(yaw)),
+        wrap_angle(yaw_new),
+    )
 
 
 def _pose(pose_odom) -> tuple[float, float, float, float]:

@@ -55,7 +55,7 @@ import numpy as np
 
 from ea_nav_core.control import ControlDecision, guarded
 from ea_nav_core.embodiment import Embodiment
-from ea_nav_core.frames import base_to_odom, odom_to_base
+from ea_nav_core.frames import base_to_odom, integrate_unicycle, odom_to_base, wrap_angle
 from ea_nav_core.geometry import pose_clearance
 from ea_nav_core.pointcloud import CameraMount, camera_to_base, depth_to_points
 
@@ -202,17 +202,10 @@ def motion_poses(v0: float, w0: float, v: float, w: float, hold_s: float, cfg: G
         cv, cw = _approach(cv, tv, dv), _approach(cw, tw, dw)
         if not holding and abs(cv) <= _EPS and abs(cw) <= _EPS:
             break
-        # exact arc of this step
-        if abs(cw) < 1e-9:
-            x, y = x + cv * dt * math.cos(yaw), y + cv * dt * math.sin(yaw)
-        else:
-            r = cv / cw
-            x += r * (math.sin(yaw + cw * dt) - math.sin(yaw))
-            y -= r * (math.cos(yaw + cw * dt) - math.cos(yaw))
-            yaw += cw * dt
+        x, y, yaw = integrate_unicycle(x, y, yaw, cv, cw, dt)
         t += dt
         lx, ly, lyaw = kept[-1]
-        if math.hypot(x - lx, y - ly) >= cfg.step_m or abs(yaw - lyaw) >= step_rad:
+        if math.hypot(x - lx, y - ly) >= cfg.step_m or abs(wrap_angle(yaw - lyaw)) >= step_rad:
             kept.append((x, y, yaw))
     if kept[-1] != (x, y, yaw):
         kept.append((x, y, yaw))

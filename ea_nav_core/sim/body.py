@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ea_nav_core.embodiment import RobotProfile
-from ea_nav_core.frames import wrap_angle
+from ea_nav_core.frames import integrate_unicycle
 
 __all__ = ['limit_command', 'integrate_unicycle', 'OdometryDrift', 'Odometry']
 
@@ -34,19 +34,6 @@ def limit_command(
     v_new = min(max(v_target, v - dv), v + dv)
     w_new = min(max(w_target, w - dw), w + dw)
     return v_new, w_new
-
-
-def integrate_unicycle(x: float, y: float, yaw: float, v: float, w: float, dt_s: float):
-    """Exact constant-(v, w) arc over ``dt_s``: returns (x, y, yaw)."""
-    if abs(w) < 1e-9:
-        return x + v * dt_s * math.cos(yaw), y + v * dt_s * math.sin(yaw), yaw
-    yaw_new = yaw + w * dt_s
-    r = v / w
-    return (
-        x + r * (math.sin(yaw_new) - math.sin(yaw)),
-        y - r * (math.cos(yaw_new) - math.cos(yaw)),
-        wrap_angle(yaw_new),
-    )
 
 
 @dataclass(frozen=True)
