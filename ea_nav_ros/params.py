@@ -69,6 +69,12 @@ class ParameterError(ValueError):
     """A parameter given at start-up is invalid; the message names it."""
 
 
+# the node's defaults of the two prediction-based options, both off (README, "Obstacle safety");
+# ``decision.control_settings`` maps them to None for ``ea_nav_core.control``
+CORRECTION_MIN_CLEARANCE_OFF = -1.0  # negative: a correction bin needs no predicted clearance
+RISK_SPEED_FLOOR_OFF = 1.0  # 1: no speed cap
+
+
 @dataclass(frozen=True)
 class NodeSettings:
     """A consistent snapshot of the node's parameters (units in the names' comments)."""
@@ -95,9 +101,9 @@ class NodeSettings:
     goal_capture_radius: float = DEFAULT_GOAL_CAPTURE_RADIUS_M
     # m: a correction bin needs this predicted clearance along its plan (ea_nav_core.control);
     # negative: off (the paper's rule, p > tau alone)
-    correction_min_clearance: float = -1.0
+    correction_min_clearance: float = CORRECTION_MIN_CLEARANCE_OFF
     # fraction: the forward speed cap never goes below it near predicted obstacles; 1: no cap
-    risk_speed_floor: float = 1.0
+    risk_speed_floor: float = RISK_SPEED_FLOOR_OFF
     depth_guard: bool = True  # ea_nav_core.safety.DepthGuard checks every command
     depth_guard_margin: float = DEFAULT_GUARD_MARGIN_M  # m the guard's sweep must keep
 
@@ -212,7 +218,7 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             ),
         ),
         'correction_min_clearance': (
-            -1.0,
+            CORRECTION_MIN_CLEARANCE_OFF,
             _double(
                 'A correction bin is taken only when Spatial Perception also predicts at least '
                 'this clearance [m] along its rotated plan; no such bin: stop and turn in place. '
@@ -222,7 +228,7 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             ),
         ),
         'risk_speed_floor': (
-            1.0,
+            RISK_SPEED_FLOOR_OFF,
             _double(
                 "The forward speed is capped at max_linear_speed x the final plan's predicted "
                 'clearance / risk_threshold, never below this fraction of max_linear_speed; '
