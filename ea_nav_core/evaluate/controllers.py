@@ -29,6 +29,7 @@ __all__ = [
     'ExpertController',
     'ReactiveController',
     'path_length_m',
+    'simulated_camera',
     'simulated_depth_guard',
 ]
 
@@ -38,15 +39,22 @@ def path_length_m(path_xy) -> float:
     return float(np.sum(np.hypot(*np.diff(p, axis=0).T))) if len(p) > 1 else 0.0
 
 
-def simulated_depth_guard(profile: RobotProfile, image_size: int):
-    """The node's depth guard (``ea_nav_core.safety``) for the simulator's square camera on
-    ``profile`` (intrinsics of ``sim.camera``, the mount of ``closed_loop.camera_mount``)."""
+def simulated_camera(profile: RobotProfile, image_size: int):
+    """(K, mount) of the simulator's square ``image_size`` camera on ``profile``: the
+    intrinsics of ``sim.camera``, the mount of ``closed_loop.camera_mount``."""
     from ea_nav_core.evaluate.closed_loop import camera_mount
-    from ea_nav_core.safety import DepthGuard, guard_config
     from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
 
     K = intrinsics_matrix(CameraConfig(width=image_size, height=image_size))
-    return DepthGuard(profile.embodiment, K, camera_mount(profile), guard_config(profile))
+    return K, camera_mount(profile)
+
+
+def simulated_depth_guard(profile: RobotProfile, image_size: int):
+    """The node's depth guard (``ea_nav_core.safety``) on the simulator's camera."""
+    from ea_nav_core.safety import DepthGuard, guard_config
+
+    K, mount = simulated_camera(profile, image_size)
+    return DepthGuard(profile.embodiment, K, mount, guard_config(profile))
 
 
 class ExpertController:

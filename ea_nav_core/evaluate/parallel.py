@@ -109,20 +109,18 @@ def _init(specs: dict[str, PolicySpec], threads: int | None = 1) -> None:
 
 def make_controller(method: str, profile, world, image_size: int):
     """The controller of ``method`` from the loaded specs (``_init``)."""
-    from ea_nav_core.evaluate.closed_loop import camera_mount
     from ea_nav_core.evaluate.controllers import (
         ExpertController,
         PolicyController,
         ReactiveController,
+        simulated_camera,
         simulated_depth_guard,
     )
-    from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
 
     if method == 'expert':
         return ExpertController(world, profile)
     if method == 'reactive':
-        K = intrinsics_matrix(CameraConfig(width=image_size, height=image_size))
-        return ReactiveController(profile, K, camera_mount(profile))
+        return ReactiveController(profile, *simulated_camera(profile, image_size))
     spec = _STATE['specs'].get(method)
     if spec is None:
         raise KeyError(f'method {method!r} has no policy spec in this worker')
