@@ -19,6 +19,7 @@ from ea_nav_core.embodiment import RobotProfile, robot_profile
 
 __all__ = [
     'CameraMount',
+    'base_to_camera',
     'camera_to_base',
     'central_field_mask',
     'depth_to_points',
@@ -160,6 +161,15 @@ def camera_to_base(points, mount: CameraMount) -> np.ndarray:
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f'points must be (N, 3), got {p.shape}')
     return p @ optical_to_base_rotation(mount).T + mount.translation_m
+
+
+def base_to_camera(points, mount: CameraMount) -> np.ndarray:
+    """(N, 3) base-frame points to the camera optical frame (the inverse of
+    :func:`camera_to_base`)."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f'points must be (N, 3), got {p.shape}')
+    return (p - mount.translation_m) @ optical_to_base_rotation(mount)
 
 
 def _check_poses(poses, n: int, name: str = 'poses_odom') -> np.ndarray:

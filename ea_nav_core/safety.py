@@ -9,11 +9,19 @@ Memory. Each depth frame is back-projected with the camera intrinsics and mount
 ``max_range_m``); the points whose height is in (P_max + ``floor_margin_m``, H] of the body are
 obstacles (``geometry.obstacle_mask``'s band, lifted by a margin so that depth noise on a flat
 floor is not an obstacle). They go into a map in the odometry frame with one point per
-``resolution_m`` cell (the newest sighting wins its cell); a cell not seen again for ``memory_s``
-seconds, or farther than ``memory_radius_m`` from the body, is forgotten. So an obstacle that
-has left the field of view beside the body still counts (the measured failures: bodies sliding
-along a wall they no longer see, a Go2's rear swinging into it while turning in place, and a
-body that dithered in front of an obstacle for longer than a short memory held it).
+``resolution_m`` cell (the newest sighting wins its cell, with its height). A cell farther than
+``memory_radius_m`` from the body is forgotten. With ``view_memory`` (the default) a cell is also
+forgotten when a depth frame sees through it: it projects into the image, and the smallest valid
+depth in the 3 x 3 pixels about it lies more than ``clear_tolerance_m`` beyond it (no return, or
+something in front, clears nothing). A cell out of view is kept however long ago it was seen. So
+an obstacle that has left the field of view beside the body still counts (the measured
+failures: bodies sliding along a wall they no longer see, a Go2's rear swinging into it while
+turning in place, a body that dithered in front of an obstacle for longer than a short memory
+held it), and one that has gone (a person who walked off) is forgotten once the camera looks
+there again. Without ``view_memory`` (stops 19-20) every cell is forgotten ``memory_s`` after
+its last sighting, in view or not; traced failure of that rule: a body twice the TurtleBot 4's
+size stood in a gap it did not fit, dithering for over 15 s with the gap's edge beside its front
+corner, out of view; the edge was forgotten and the guard let it drive into it.
 
 Check. A command (v, w) is followed as a unicycle arc for the distance the body needs to stop
 from v (``latency_s`` x v + v^2 / (2 ``decel_m_s2``)) plus ``margin_m``, or, with v = 0, through
@@ -35,7 +43,10 @@ measured failure of a 'no closer than now' rule, where each tick's small move sh
 millimetres until contact).
 
 Fallback. An unsafe command is replaced by the first safe one of: v scaled by 0.5 and 0.25; a
-turn in place to the side of w at max(|w|, ``turn_rate_rad_s``); the same turn the other way;
+turn in place to the side of w at max(|w|, ``turn_rate_rad_s``), or to the side of the fallback's
+previous turn when the tick before also turned in place (without that, the side flipped each tick
+with the velocity estimate and the body dithered where it stood: the same traced gap failure);
+the same turn the other way;
 backing off straight at ``reverse_m_s`` (when it is > 0; checked against the remembered points
 like any move, though the camera does not see behind); (0, 0). The turn is never slower than
 ``turn_rate_rad_s``: a plan pushing straight at a wall has w near 0, and a (0, ~0) fallback held
@@ -57,7 +68,7 @@ from ea_nav_core.control import ControlDecision, guarded
 from ea_nav_core.embodiment import Embodiment
 from ea_nav_core.frames import base_to_odom, integrate_unicycle, odom_to_base, wrap_angle
 from ea_nav_core.geometry import pose_clearance
-from ea_nav_core.pointcloud import CameraMount, camera_to_base, depth_to_points
+from ea_nav_core.pointcloud import CameraMount, base_to_camera, camera_to_base, depth_to_points
 
 __all__ = [
     'DEFAULT_GUARD_MARGIN_M',
@@ -83,7 +94,13 @@ class GuardConfig:
     decel_m_s2: float = 1.0  # braking the stop distance assumes
     latency_s: float = 0.2  # command to motion (one tick and the drive's own delay)
     turn_check_s: float = 0.3  # a turn in place is checked this far ahead
-    memory_s: float = 15.0  # a cell not seen again for this long is forgotten
+    # forget a cell when a depth frame sees through it; keep cells out of view (module
+    # docstring). False: forget every cell memory_s after its last sighting (stops 19-20)
+    view_memory: bool = True
+    clear_tolerance_m: float = 0.1  # a ray must reach this far beyond a cell to clear it
+    # the fallback's turn in place keeps to the side it turned last tick (module docstring)
+    keep_turn_side: bool = True
+    memory_s: float = 15.0  # without view_memory: a cell not seen again for this long is forgotten
     memory_radius_m: float = 3.0  # cells farther than this from the body are forgotten
     max_range_m: float = 3.0  # depth beyond this is not used
     floor_margin_m: float = 0.03  # points within P_max + this of the floor are floor
@@ -105,6 +122,7 @@ class GuardConfig:
             'decel_m_s2',
             'latency_s',
             'turn_check_s',
+            'clear_tolerance_m',
             'memory_s',
             'memory_radius_m',
             'max_range_m',
@@ -236,12 +254,14 @@ class DepthGuard:
     def reset(self) -> None:
         """Forget every remembered point."""
         self._xy = np.zeros((0, 2))  # remembered points, odom frame, one per cell
+        self._z = np.zeros(0)  # their heights above the ground, m
         self._keys = np.zeros(0, np.int64)  # their cells
         self._seen = np.zeros(0)  # the stamp each cell was last seen at, s
         self._last_stamp: float | None = None  # of the last depth frame added
         self.velocity = (0.0, 0.0)  # the body's estimated present (v, w) (track_velocity)
         self._sent = (0.0, 0.0)  # the command the last apply sent
         self._sent_stamp: float | None = None
+        self._turn_side = 0.0  # the side of the fallback's turn in place last tick (0: none)
 
     def set_embodiment(self, embodiment: Embodiment) -> None:
         """A new body: the remembered points were filtered for the old one, so forget them."""
@@ -265,16 +285,43 @@ class DepthGuard:
         keep = (z > e.max_traversable_height + cfg.floor_margin_m) & (z <= e.height)
         new = base_to_odom(pts[keep, :2], odom_pose) if keep.any() else np.zeros((0, 2))
         new_keys = self._cells(new)
-        xy = np.concatenate([new, self._xy])  # new points first: they win their cell
-        keys = np.concatenate([new_keys, self._keys])
-        seen = np.concatenate([np.full(len(new), stamp_s), self._seen])
+        old = slice(None)
+        if cfg.view_memory and len(self._xy):
+            old = ~self._seen_through(depth_m, odom_pose)
+        xy = np.concatenate([new, self._xy[old]])  # new points first: they win their cell
+        zs = np.concatenate([z[keep], self._z[old]])
+        keys = np.concatenate([new_keys, self._keys[old]])
+        seen = np.concatenate([np.full(len(new), stamp_s), self._seen[old]])
         _, first = np.unique(keys, return_index=True)
-        xy, keys, seen = xy[first], keys[first], seen[first]
-        near = np.hypot(xy[:, 0] - odom_pose[0], xy[:, 1] - odom_pose[1]) <= cfg.memory_radius_m
-        fresh = seen >= stamp_s - cfg.memory_s
-        keep_old = near & fresh
-        self._xy, self._keys, self._seen = xy[keep_old], keys[keep_old], seen[keep_old]
+        xy, zs, keys, seen = xy[first], zs[first], keys[first], seen[first]
+        kept = np.hypot(xy[:, 0] - odom_pose[0], xy[:, 1] - odom_pose[1]) <= cfg.memory_radius_m
+        if not cfg.view_memory:
+            kept &= seen >= stamp_s - cfg.memory_s
+        self._xy, self._z, self._keys, self._seen = xy[kept], zs[kept], keys[kept], seen[kept]
         return int(len(np.unique(new_keys)))
+
+    def _seen_through(self, depth_m, odom_pose) -> np.ndarray:
+        """(M,) bool over the remembered cells: this frame's depth reaches more than
+        ``clear_tolerance_m`` beyond the cell at all 3 x 3 pixels about its projection."""
+        cfg, s = self.config, int(self.config.stride)
+        depth = np.asarray(depth_m, np.float64)[::s, ::s]
+        depth = np.where(np.isfinite(depth) & (depth > 0.0), depth, 0.0)  # no return: 0
+        rows, cols = depth.shape
+        padded = np.pad(depth, 1, mode='edge')  # the border pixels stand for themselves
+        nearest = np.min(
+            [padded[i : i + rows, j : j + cols] for i in range(3) for j in range(3)], axis=0
+        )
+        base = np.column_stack([odom_to_base(self._xy, odom_pose), self._z])
+        cam = base_to_camera(base, self.mount)
+        zc = cam[:, 2]
+        ahead = zc > 0.05
+        safe_z = np.where(ahead, zc, 1.0)
+        col = np.rint((self.K[0, 0] * cam[:, 0] / safe_z + self.K[0, 2]) / s)
+        row = np.rint((self.K[1, 1] * cam[:, 1] / safe_z + self.K[1, 2]) / s)
+        inside = ahead & (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+        reach = np.zeros(len(zc))
+        reach[inside] = nearest[row[inside].astype(int), col[inside].astype(int)]
+        return inside & (reach > zc + cfg.clear_tolerance_m)
 
     def _cells(self, xy: np.ndarray) -> np.ndarray:
         c = np.floor(np.asarray(xy) / self.config.resolution_m).astype(np.int64)
@@ -286,17 +333,36 @@ class DepthGuard:
             return np.zeros((0, 2))
         return odom_to_base(self._xy, odom_pose)
 
-    def apply(self, decision: ControlDecision, depth_m, odom_pose, stamp_s: float):
+    def apply(
+        self,
+        decision: ControlDecision,
+        depth_m,
+        odom_pose,
+        stamp_s: float,
+        *,
+        frame_pose=None,
+        now_s: float | None = None,
+    ):
         """One control tick, the same for the node and the evaluation: remember the depth frame
-        (once per stamp) taken at ``odom_pose``, then ``control.guarded`` on ``check`` of the
-        decision's command. Returns the decision to send."""
+        taken at ``stamp_s`` (once per stamp), then ``control.guarded`` on ``check`` of the
+        decision's command from ``odom_pose``. Returns the decision to send.
+
+        ``frame_pose``: the odometry pose when the frame was taken (None: ``odom_pose``, as in
+        the simulator, which renders at the body's pose); ``now_s``: the time the command goes
+        out, which the velocity estimate advances on (None: ``stamp_s``). The node passes both:
+        its depth frames are older than its odometry and do not arrive in step with its ticks."""
         stamp_s = float(stamp_s)
         if depth_m is not None and stamp_s != self._last_stamp:
-            self.add_depth(depth_m, odom_pose, stamp_s)
-        self._advance_velocity(stamp_s)
-        out = guarded(decision, self.check(decision.cmd, odom_pose))
-        self._sent, self._sent_stamp = (float(out.cmd[0]), float(out.cmd[1])), stamp_s
-        return out
+            self.add_depth(depth_m, odom_pose if frame_pose is None else frame_pose, stamp_s)
+        now_s = stamp_s if now_s is None else float(now_s)
+        self._advance_velocity(now_s)
+        side = self._turn_side if self.config.keep_turn_side else 0.0
+        result = self.check(decision.cmd, odom_pose, side)
+        v, w = float(result.cmd[0]), float(result.cmd[1])
+        turned = result.changed and abs(v) <= _EPS and abs(w) > _EPS
+        self._turn_side = math.copysign(1.0, w) if turned else 0.0
+        self._sent, self._sent_stamp = (v, w), now_s
+        return guarded(decision, result)
 
     def _advance_velocity(self, stamp_s: float) -> None:
         """The velocity estimate at ``stamp_s``: the last sent command approached within the
@@ -327,8 +393,9 @@ class DepthGuard:
             return arc_poses(v, w, length + cfg.margin_m, cfg.step_m)
         return _turn_poses(w * cfg.turn_check_s)
 
-    def check(self, cmd, odom_pose) -> GuardResult:
-        """The command to send instead of ``cmd`` (v, w) at ``odom_pose`` (module docstring)."""
+    def check(self, cmd, odom_pose, turn_side: float = 0.0) -> GuardResult:
+        """The command to send instead of ``cmd`` (v, w) at ``odom_pose`` (module docstring);
+        ``turn_side`` (+1 left, -1 right, 0 the side of w): the fallback's first turn."""
         v, w = float(cmd[0]), float(cmd[1])
         pts = self.points_base(odom_pose)
         if len(pts) == 0 or (abs(v) <= _EPS and abs(w) <= _EPS):
@@ -343,7 +410,7 @@ class DepthGuard:
         candidates = [(v, w)]
         if abs(v) > _EPS:
             candidates += [(v * f, w) for f in _SPEED_STEPS]
-        side = 1.0 if w >= 0 else -1.0
+        side = math.copysign(1.0, turn_side) if turn_side else (1.0 if w >= 0 else -1.0)
         turn = max(abs(w), self.config.turn_rate_rad_s)
         candidates += [(0.0, side * turn), (0.0, -side * turn)]
         if self.config.reverse_m_s > 0 and v >= 0:

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ea_nav_core.frames import base_to_odom, odom_to_base
+from ea_nav_core.pose_history import PoseHistory
 from ea_nav_ros.input_checks import MAX_GOAL_DISTANCE_M
 from ea_nav_ros.tf_tree import TransformError, TransformTree
 from msg_adapters.topics import BASE_FRAME, BASE_FRAMES, ODOM_FRAME, TOPIC_ODOM
@@ -27,6 +28,9 @@ from msg_adapters.topics import BASE_FRAME, BASE_FRAMES, ODOM_FRAME, TOPIC_ODOM
 __all__ = ['GoalError', 'GoalTracker']
 
 Pose = tuple[float, float, float]  # x [m], y [m], yaw [rad] in odom
+# a depth frame up to this much older or newer than the odometry held still gets the nearest
+# pose (the bridge's 30 Hz odometry: 33 ms apart); beyond it the guard uses the latest pose
+POSE_AT_TOLERANCE_NS = 100_000_000
 
 
 class GoalError(ValueError):
@@ -47,11 +51,21 @@ class GoalTracker:
         self._param_goal_pending = param_goal_pending
         self.goal_frame: str | None = None  # a TF goal's own frame (None: kept in odom)
         self.goal_in_frame: tuple[float, float] | None = None  # [m] in goal_frame
+        self.history = PoseHistory()  # stamped poses: the pose a depth frame was taken at
 
-    def on_pose(self, pose: Pose, odom_frame: str, base_frame: str, param_goal) -> str | None:
-        """A new odometry pose (frames from its header, empty: unchanged). Places a pending
-        ``goal`` parameter once the start pose is known; returns that goal's log line."""
+    def pose_at(self, stamp_ns: int, tolerance_ns: int = POSE_AT_TOLERANCE_NS) -> Pose | None:
+        """The odometry pose at ``stamp_ns`` (``PoseHistory.at``), None without one."""
+        return self.history.at(stamp_ns, tolerance_ns)
+
+    def on_pose(
+        self, pose: Pose, odom_frame: str, base_frame: str, param_goal, stamp_ns: int | None = None
+    ) -> str | None:
+        """A new odometry pose (frames from its header, empty: unchanged; ``stamp_ns``: its
+        header stamp, kept in ``history``). Places a pending ``goal`` parameter once the start
+        pose is known; returns that goal's log line."""
         self.pose = pose
+        if stamp_ns is not None:
+            self.history.add(stamp_ns, pose)
         self.odom_frame = odom_frame or self.odom_frame
         self.base_frame = base_frame or self.base_frame
         if self.start_pose is None:
@@ -170,6 +184,7 @@ class GoalTracker:
     def forget_pose(self) -> None:
         """After a backwards clock jump: no pose until the next odometry message."""
         self.pose = None
+        self.history.clear()
 
     def _to_base(self, goal_odom) -> np.ndarray:
         return odom_to_base(goal_odom, self.pose).astype(np.float32)

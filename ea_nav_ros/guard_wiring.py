@@ -10,7 +10,13 @@ node-specific is where its inputs come from:
   ``camera_forward`` parameters) as the mount check last measured it, else the robot profile's
   height and pitch with the camera over the body's front edge (where the simulator puts it);
 - braking: the robot profile's ``max_linear_accel``; margin: ``depth_guard_margin``; the
-  fallback turn: half ``max_angular_speed`` (``safety.guard_config``).
+  fallback turn: half ``max_angular_speed`` (``safety.guard_config``);
+- poses and time: a depth frame's points are placed with the odometry pose at the frame's stamp
+  (``GoalTracker.pose_at``, interpolated in the last 2 s of odometry; the latest pose when the
+  stamp lies more than 0.1 s outside them), the command is checked from the latest pose, and
+  the guard's velocity estimate advances on the tick's clock. Before 2026-12-21 the latest pose
+  placed the frame too (15 Hz depth, 30 Hz odometry: up to ~70 ms apart, 4 degrees at 1 rad/s)
+  and the estimate advanced on depth stamps (67 or 133 ms between 10 Hz ticks).
 
 A change of any of these builds a new guard (its obstacle memory starts empty).
 """
@@ -58,10 +64,15 @@ class NodeGuard:
         intrinsics,
         info_size,
         mount: CameraMount,
+        frame_pose=None,
+        now_ns: int | None = None,
     ) -> tuple[ControlDecision, str | None]:
         """(the decision to send, a line to log or None). ``pair``: the tick's RGB/depth pair;
-        ``pose``: the odometry pose (x, y, yaw); ``intrinsics``: (3, 3) K of ``camera_info``,
-        ``info_size``: its (width, height)."""
+        ``pose``: the latest odometry pose (x, y, yaw), where the command is checked from;
+        ``intrinsics``: (3, 3) K of ``camera_info``, ``info_size``: its (width, height);
+        ``frame_pose``: the odometry pose at the depth frame's stamp (``GoalTracker.pose_at``;
+        None: ``pose``); ``now_ns``: the tick's clock, which the guard's velocity estimate
+        advances on (None: the depth stamp)."""
         if not settings.depth_guard:
             self._guard, self._key = None, None
             return decision, None
@@ -89,4 +100,11 @@ class NodeGuard:
             self._guard = DepthGuard(settings.embodiment, K, mount, config)
             self._key = key
         self._guard.set_embodiment(settings.embodiment)
-        return self._guard.apply(decision, depth, pose, pair.depth.stamp_ns * 1e-9), None
+        return self._guard.apply(
+            decision,
+            depth,
+            pose,
+            pair.depth.stamp_ns * 1e-9,
+            frame_pose=frame_pose,
+            now_s=None if now_ns is None else now_ns * 1e-9,
+        ), None

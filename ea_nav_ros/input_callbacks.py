@@ -156,7 +156,7 @@ class InputCallbacks:
                 self._goal.forget_pose()
             if problem is None:
                 placed = self._goal.on_pose(
-                    pose, msg.header.frame_id, msg.child_frame_id, self._settings.goal
+                    pose, msg.header.frame_id, msg.child_frame_id, self._settings.goal, stamp
                 )
                 self._new_goal_locked(placed)
                 self._inputs.good(topics.TOPIC_ODOM, stamp)

@@ -323,6 +323,7 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
             ages = self._inputs.ages(now_ns)
             self._rates.note_inputs(now_ns, self._inputs, self.tick_count)
             pair = self._pairer.pair
+            frame_pose = None if pair is None else self._goal.pose_at(pair.depth.stamp_ns)
             goal_base = None if self._goal.goal_base is None else self._goal.goal_base.copy()
             time_jump_note, self._time_jump_note = self._time_jump_note, None
             reset_policy, self._reset_policy = self._reset_policy, False
@@ -339,7 +340,7 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
             self._policy.reset()
         decision, plan = tick_decision(self._policy, pair, goal_base, reasons, settings)
         decision, guard_line = self._guard.apply(
-            decision, pair, pose, settings, intrinsics, info_size, mount
+            decision, pair, pose, settings, intrinsics, info_size, mount, frame_pose, now_ns
         )
         if guard_line is not None:
             self.get_logger().info(guard_line)

@@ -225,6 +225,8 @@ def test_dagger_rollout_through_the_depth_guard_stops_short_of_a_wall_it_drives_
     assert guarded['label_poses'].shape == (n, 8, 3)
     near = guarded['pose'][:, 0] > 1.5 - 0.05 - TB4.embodiment.length / 2 - 0.4
     assert near.sum() > 10
-    # there the expert's plan leaves sideways, round the wall's end
+    # there the expert's plan leaves sideways, round the wall's end, not on at the wall (the
+    # plan's end 0.8 s on: ~0.1 m to the side, no nearer the wall; the driven plan: 0.3 m on)
     lateral = np.abs(guarded['label_poses'][near, -1, 1] - guarded['pose'][near, 1])
-    assert np.median(lateral) > 0.1
+    onward = guarded['label_poses'][near, -1, 0] - guarded['pose'][near, 0]
+    assert np.median(lateral) > 0.05 and np.median(onward) < 0.02

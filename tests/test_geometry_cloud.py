@@ -20,7 +20,7 @@ from ea_nav_core.geometry import (
     height_above_ground,
     trajectory_clearance,
 )
-from ea_nav_core.pointcloud import optical_to_base_rotation
+from ea_nav_core.pointcloud import base_to_camera, optical_to_base_rotation
 
 K = np.array([[100.0, 0.0, 1.0], [0.0, 100.0, 1.0], [0.0, 0.0, 1.0]])
 
@@ -50,6 +50,19 @@ def test_camera_to_base_axes_height_and_pitch():
     fwd = camera_to_base([[0.0, 0.0, 2.0]], tilted)[0]
     np.testing.assert_allclose(fwd, [2 * math.cos(math.radians(30)), 0.0, 0.5 - 1.0], atol=1e-12)
     assert CameraMount.from_profile('go2').pitch_rad == pytest.approx(math.radians(15.0))
+
+
+def test_base_to_camera_inverts_camera_to_base():
+    mount = CameraMount(height_m=0.4, pitch_rad=math.radians(12.0), x_m=0.2, y_m=-0.05,
+                        yaw_rad=math.radians(20.0))  # fmt: skip
+    pts = np.random.default_rng(0).normal(size=(50, 3))
+    np.testing.assert_allclose(base_to_camera(camera_to_base(pts, mount), mount), pts, atol=1e-12)
+    # the optical centre is the camera origin; a point ahead along the optical axis has z > 0
+    np.testing.assert_allclose(
+        base_to_camera([mount.translation_m], mount), [[0, 0, 0]], atol=1e-12
+    )
+    with pytest.raises(ValueError, match=r'\(N, 3\)'):
+        base_to_camera(np.zeros((3, 2)), mount)
 
 
 def _floor_depth(mount, shape=(24, 32)):

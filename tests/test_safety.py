@@ -84,8 +84,8 @@ def test_inside_the_margin_only_moves_that_back_off_pass():
     assert backs_off.check((0.1, 0.0), (0.0, 0.0, 0.0)).cmd == (-0.1, 0.0)
 
 
-def test_points_are_remembered_after_they_leave_the_view_and_forgotten_later():
-    g = guard(memory_s=1.0)
+def test_without_view_memory_points_are_remembered_out_of_view_and_forgotten_later():
+    g = guard(view_memory=False, memory_s=1.0)
     g.add_depth(wall_depth(0.30), (0.0, 0.0, 0.0), 0.0)
     g.add_depth(floor_depth(), (0.0, 0.0, 0.0), 0.5)  # the wall is out of view now
     assert g.check((0.31, 0.0), (0.0, 0.0, 0.0)).changed  # still remembered
@@ -94,6 +94,64 @@ def test_points_are_remembered_after_they_leave_the_view_and_forgotten_later():
     assert np.all(side[:, 1] < -0.1)
     g.add_depth(floor_depth(), (0.0, 0.0, 0.0), 1.6)  # the wall frame is older than 1 s now
     assert not g.check((0.31, 0.0), (0.0, 0.0, 0.0)).changed
+
+
+def post_depth(distance_ahead_m: float) -> np.ndarray:
+    """A post across the middle four columns ``distance_ahead_m`` ahead of the centre."""
+    depth = np.full((64, 64), np.nan, np.float32)
+    depth[:, 30:34] = distance_ahead_m - MOUNT.x_m
+    return depth
+
+
+def test_view_memory_keeps_a_cell_out_of_view_however_old():
+    g = guard(memory_s=1.0)  # memory_s does not apply with view_memory
+    g.add_depth(wall_depth(0.30), (0.0, 0.0, 0.0), 0.0)
+    n = len(g.points_base((0.0, 0.0, 0.0)))
+    g.add_depth(floor_depth(), (0.0, 0.0, math.pi), 100.0)  # turned away: the wall is behind
+    assert len(g.points_base((0.0, 0.0, 0.0))) == n
+    assert g.check((0.31, 0.0), (0.0, 0.0, 0.0)).changed
+
+
+def test_view_memory_forgets_a_cell_the_camera_sees_through():
+    g = guard()
+    g.add_depth(wall_depth(0.30), (0.0, 0.0, 0.0), 0.0)
+    assert g.check((0.31, 0.0), (0.0, 0.0, 0.0)).changed
+    far = wall_depth(2.5)  # the wall at 0.3 m has gone; the rays reach a wall at 2.5 m
+    g.add_depth(far, (0.0, 0.0, 0.0), 1.0)
+    pts = g.points_base((0.0, 0.0, 0.0))
+    assert len(pts) > 0 and pts[:, 0].min() > 2.0  # only the far wall is left
+    assert not g.check((0.31, 0.0), (0.0, 0.0, 0.0)).changed
+    # without view memory the gone wall stays for memory_s
+    old = guard(view_memory=False)
+    old.add_depth(wall_depth(0.30), (0.0, 0.0, 0.0), 0.0)
+    old.add_depth(far, (0.0, 0.0, 0.0), 1.0)
+    assert old.points_base((0.0, 0.0, 0.0))[:, 0].min() < 0.4
+
+
+def test_view_memory_keeps_cells_behind_something_nearer_or_without_a_return():
+    g = guard()
+    g.add_depth(wall_depth(1.0), (0.0, 0.0, 0.0), 0.0)
+    n = len(g.points_base((0.0, 0.0, 0.0)))
+    g.add_depth(np.full((64, 64), np.nan, np.float32), (0.0, 0.0, 0.0), 1.0)  # no return
+    assert len(g.points_base((0.0, 0.0, 0.0))) == n
+    g.add_depth(wall_depth(0.5), (0.0, 0.0, 0.0), 2.0)  # something in front hides the wall
+    pts = g.points_base((0.0, 0.0, 0.0))
+    assert np.sum(pts[:, 0] > 0.9) == n
+
+
+def test_the_fallback_turns_on_to_the_side_it_turned_last_tick():
+    g = guard()
+    pose = (0.0, 0.0, 0.0)
+    depth = post_depth(0.28)  # too close to drive at it, clear to turn either way
+    push_right = ControlDecision((1.0, -0.1), State.DRIVING, Level.OK, 'driving to the goal')
+    push_left = ControlDecision((1.0, 0.1), State.DRIVING, Level.OK, 'driving to the goal')
+    assert g.apply(push_right, depth, pose, 0.0).cmd == (0.0, -0.75)
+    assert g.apply(push_left, depth, pose, 0.1).cmd == (0.0, -0.75)  # not flipped to +0.95
+    fresh = guard()
+    assert fresh.apply(push_left, depth, pose, 0.0).cmd == (0.0, 0.75)  # the side of w
+    spin = ControlDecision((0.0, 0.5), State.DRIVING, Level.OK, 'turning to the goal')
+    assert g.apply(spin, depth, pose, 0.2).cmd == (0.0, 0.5)  # passed unchanged: side reset
+    assert g.apply(push_left, depth, pose, 0.3).cmd == (0.0, 0.75)
 
 
 def test_time_going_backwards_forgets_everything():
@@ -170,6 +228,26 @@ def test_node_guard_stops_a_drive_into_a_wall_and_waits_for_camera_info():
     assert out is drive
 
 
+def test_node_guard_places_the_frame_at_its_own_pose_and_checks_from_the_latest():
+    from ea_nav_ros.guard_wiring import NodeGuard
+
+    settings = _node_settings()
+    node_guard = NodeGuard()
+    mount = node_guard.mount_for(settings, None, None)
+    drive = ControlDecision((0.31, 0.0), State.DRIVING, Level.OK, 'driving to the goal')
+    wall = np.full((64, 64), 0.12, np.float32)  # 12 cm in front of the camera
+    # the frame was taken facing +y; the latest odometry already faces +x: the wall is to the
+    # left of the body now, so driving on is safe
+    seen_left = (0.0, 0.0, math.pi / 2)
+    out, _ = node_guard.apply(
+        drive, _pair(wall), (0.0, 0.0, 0.0), settings, K, (64, 64), mount, seen_left, 0
+    )
+    assert out is drive
+    # placed at the latest pose instead (no frame pose), the same frame stops the drive
+    out, _ = NodeGuard().apply(drive, _pair(wall), (0.0, 0.0, 0.0), settings, K, (64, 64), mount)
+    assert out.state == State.GUARDED
+
+
 def test_motion_poses_start_from_the_present_velocity_and_brake_to_rest():
     cfg = GuardConfig(decel_m_s2=1.0, angular_decel_rad_s2=3.0)
     # from rest, a left turn held 0.3 s: 0.9 rad/s reached, 0.135 rad, then 0.135 rad braking
@@ -217,3 +295,16 @@ def test_velocity_estimate_follows_the_sent_commands_within_the_limits():
     assert g.velocity == pytest.approx((0.3, 1.0))
     g.apply(drive, None, (0.0, 0.0, 0.0), 5.0)  # time went backwards: at rest again
     assert g.velocity == (0.0, 0.0)
+
+
+def test_a_frame_is_placed_at_the_pose_it_was_taken_at_and_velocity_runs_on_now():
+    g = guard()
+    idle = ControlDecision((0.0, 0.0), State.DRIVING, Level.OK, 'at the goal')
+    # the frame was taken facing +y (yaw pi/2) though the latest odometry already faces +x
+    g.apply(idle, wall_depth(0.60), (0.0, 0.0, 0.0), 1.0, frame_pose=(0.0, 0.0, math.pi / 2))
+    pts = g.points_base((0.0, 0.0, 0.0))
+    assert len(pts) > 0 and np.all(pts[:, 1] > 0.55) and np.all(np.abs(pts[:, 0]) < 0.45)
+    drive = ControlDecision((0.3, 0.0), State.DRIVING, Level.OK, 'driving to the goal')
+    g.apply(drive, None, (0.0, 0.0, 0.0), 1.0, now_s=2.0)
+    g.apply(drive, None, (0.0, 0.0, 0.0), 1.0, now_s=2.1)  # same depth stamp, 0.1 s later
+    assert g.velocity == pytest.approx((0.1, 0.0))

@@ -23,8 +23,9 @@ training steps resume from their own ``state.safetensors``):
 Continuing a trained model (``init_checkpoint`` with ``first_round``): steps 2-3 start from that
 checkpoint instead of stage 1 and run only rounds ``first_round`` .. ``dagger_rounds``, with the
 seeds and betas of those round numbers, and their BC sees the expert data and those rounds
-(the earlier rounds' data belong to the run that made the checkpoint). Stage 2 and tau follow
-as above (the model card says which checkpoints were made this way).
+(the earlier rounds' data belong to the run that made the checkpoint; ``extra_data`` names
+such directories to aggregate anyway, as DAgger intends). Stage 2 and tau follow as above (the
+model card says which checkpoints were made this way).
 
 Everything random is seeded from ``seed``; the log ``rebuild_log.json`` records the wall time
 and the result of every step. The evaluation is a separate command (``ea-nav eval``), run on
@@ -87,6 +88,9 @@ class RebuildConfig:
     # their BC runs on the expert data and those rounds only (model card, "r5")
     init_checkpoint: str = ''
     first_round: int = 1
+    # episode directories of earlier runs (e.g. another rebuild's data/dagger_5) that every BC
+    # round and stage 2 train on besides this run's own data; each must hold episodes
+    extra_data: list[str] = field(default_factory=list)
     stage2_steps: int = 800
     # stage 2 weighs errors near obstacles up (EANavConfig.distance_near_gain); 0: the plain
     # Huber of the shipped model. 3 was tried (model card, "Tried and not shipped")
@@ -219,7 +223,10 @@ def rebuild(cfg: RebuildConfig) -> Path:
         _log(out, 'stage1', {'checkpoint': ckpt, 'wall_s': time.perf_counter() - t0},
              did_work=not had)  # fmt: skip
 
-    data = [str(expert)]
+    for d in cfg.extra_data:
+        if not any(Path(d).glob('episode_*.npz')):
+            raise FileNotFoundError(f'extra_data {d!r} holds no episode_*.npz')
+    data = [str(expert), *cfg.extra_data]
     for r in range(cfg.first_round if cfg.init_checkpoint else 1, cfg.dagger_rounds + 1):
         t0 = time.perf_counter()
         beta = cfg.dagger_beta0 / 2 ** (r - 1)
