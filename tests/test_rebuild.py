@@ -41,7 +41,8 @@ def test_rebuild_runs_every_step_and_resumes(tmp_path):
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
     checkpoint, with their own bodies, the round BC's own peak lr and the rollouts' controller
-    (the depth guard and the correction gate on)."""
+    (the depth guard and the correction gate on), and the earlier run's round data joined by
+    ``extra_data``."""
     base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
                 dagger_steps=2, stage2_steps=2, label_stride=12, val_episodes=1, batch_size=4,
                 progress=False)  # fmt: skip
@@ -55,6 +56,7 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
         dagger_lr_max=2e-4,
         dagger_guard=True,
         dagger_correction=True,
+        extra_data=[str(tmp_path / 'a' / 'data' / 'dagger_1')],
         **base,
     )
     final = rebuild(cfg)
@@ -63,7 +65,10 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
     round_cfg = json.loads((tmp_path / 'b' / 'dagger_2' / 'train_config.json').read_text())
     assert round_cfg['init_from'] == str(first)
     assert round_cfg['lr_max'] == 2e-4 and round_cfg['lr_min'] == 2e-5
-    assert round_cfg['data'][-1].endswith('dagger_2') and len(round_cfg['data']) == 2
+    assert round_cfg['data'][-1].endswith('dagger_2') and len(round_cfg['data']) == 3
+    assert round_cfg['data'][1] == str(tmp_path / 'a' / 'data' / 'dagger_1')
+    stage2_cfg = json.loads((tmp_path / 'b' / 'stage2' / 'train_config.json').read_text())
+    assert stage2_cfg['data'] == round_cfg['data']
     ep = np.load(tmp_path / 'b' / 'data' / 'dagger_2' / 'episode_00000.npz')
     assert float(ep['beta']) == 0.25
     assert bool(ep['guard']) and bool(ep['use_correction'])
@@ -82,3 +87,5 @@ def test_rebuild_rejects_a_missing_init_checkpoint_or_round(tmp_path):
     present.write_bytes(b'')
     with pytest.raises(ValueError, match='first_round'):
         rebuild(cfg('d', init_checkpoint=str(present), first_round=3, dagger_rounds=2))
+    with pytest.raises(FileNotFoundError, match='extra_data'):
+        rebuild(cfg('e', init_checkpoint=str(present), extra_data=[str(tmp_path / 'none')]))
