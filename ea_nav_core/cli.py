@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
+import re
 import sys
 import types
 import typing
@@ -25,27 +27,61 @@ import typing
 __all__ = ['main', 'build_parser']
 
 
+_FIELD_LINE = re.compile(r'([a-z_][a-z0-9_]*)\s*:[^#]*?(?:#\s*(.*))?$')
+
+
+def field_comments(cls) -> dict[str, str]:
+    """The comments the config class's source writes beside or above each field: the flags'
+    help, so the config class stays the one place a knob is explained (empty without source)."""
+    try:
+        lines = inspect.getsource(cls).splitlines()[1:]
+    except (OSError, TypeError):
+        return {}
+    out, pending = {}, []
+    for line in lines:
+        text = line.strip()
+        if text.startswith('#'):
+            pending.append(text.lstrip('#').strip())
+            continue
+        match = _FIELD_LINE.match(text) if not text.startswith(('def ', '@')) else None
+        if match and match.group(1) in cls.__dataclass_fields__:
+            said = ' '.join([*pending, match.group(2) or '']).strip()
+            if said:
+                out[match.group(1)] = said
+        pending = []
+    return out
+
+
 def _add_dataclass_flags(parser: argparse.ArgumentParser, cls) -> None:
     hints = typing.get_type_hints(cls)
+    comments = field_comments(cls)
     for f in dataclasses.fields(cls):
         flag = '--' + f.name.replace('_', '-')
         kind = hints[f.name]
         default = (
             f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
         )
+        said = comments.get(f.name, '').replace('%', '%%')
+        help_text = f'{said} [default: %(default)s]' if said else '[default: %(default)s]'
         origin = typing.get_origin(kind)
         if origin in (typing.Union, types.UnionType):  # X | None: a flag of type X
             (kind,) = [a for a in typing.get_args(kind) if a is not type(None)]
             origin = typing.get_origin(kind)
         if kind is bool:
             parser.add_argument(
-                flag, dest=f.name, action=argparse.BooleanOptionalAction, default=default
+                flag,
+                dest=f.name,
+                action=argparse.BooleanOptionalAction,
+                default=default,
+                help=help_text,
             )
         elif origin is list:
             (item,) = typing.get_args(kind)
-            parser.add_argument(flag, dest=f.name, nargs='*', type=item, default=default)
+            parser.add_argument(
+                flag, dest=f.name, nargs='*', type=item, default=default, help=help_text
+            )
         else:
-            parser.add_argument(flag, dest=f.name, type=kind, default=default)
+            parser.add_argument(flag, dest=f.name, type=kind, default=default, help=help_text)
 
 
 def _generate(args: argparse.Namespace) -> int:

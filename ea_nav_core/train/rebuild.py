@@ -49,28 +49,29 @@ KIND_MIX = ('easy', 'hard', 'indoor', 'gap', 'overhang', 'curb', 'gap', 'hard')
 
 @dataclass
 class RebuildConfig:
-    out_dir: str = 'runs/rebuild'
-    seed: int = 0
+    out_dir: str = 'runs/rebuild'  # every step's output; a rerun resumes from what is there
+    seed: int = 0  # seeds everything random (episodes, rounds, training)
     workers: int = 2  # processes for data generation and DAgger rollouts
     # torch threads while training. 1, not 2: with anything else running on the two cores, two
     # OpenMP threads wait on each other (measured 0.6-1.5 steps/s against 2.8 with one thread)
     threads: int = 1
-    expert_episodes: int = 1000
+    expert_episodes: int = 1000  # step 1: expert demonstrations in all six world kinds
     random_heading_prob: float = 0.3  # expert data; DAgger uses 0.5
-    preset: str = 'tiny'
+    preset: str = 'tiny'  # EANavConfig.preset: 'tiny' (64 px, CPU) or 'paper'
     depth_grid: int = 8  # 8 x 8 depth tokens: one token ~11 deg of the 90 deg view
     # depth is clipped at and divided by this. At the preset's 10 m the scenes that matter
     # (obstacles within 3 m) use 0-0.3 of the input range and the depth tokens hardly vary
     # (std over a batch 0.005, flat over 120 steps on depth alone; 0.017 rising to 0.023 at
     # 2.5 m): 4 m keeps a gap 3 m ahead visible and the signal 2.5x stronger.
     max_depth_m: float = 4.0
+    # BC loss weights of the normalised (dx, dy, dyaw) action dims: heading weighted up
     action_dim_weights: list[float] = field(default_factory=lambda: [1.0, 1.0, 12.0])
     batch_size: int = 64
-    stage1_steps: int = 2500
-    dagger_rounds: int = 2
-    dagger_episodes: int = 200
-    dagger_beta0: float = 0.5
-    dagger_steps: int = 800
+    stage1_steps: int = 2500  # behaviour cloning steps of stage 1
+    dagger_rounds: int = 2  # DAgger rounds after stage 1 (the last round number)
+    dagger_episodes: int = 200  # rollouts per round
+    dagger_beta0: float = 0.5  # round r executes the expert's command with p = beta0 / 2**(r-1)
+    dagger_steps: int = 800  # BC steps after each round's rollouts
     # peak lr of each round's BC (cosine to a tenth of it). 1e-3, the stage 1 peak, is what the
     # shipped rounds 1-4 ran with (the field was not wired before 2026-12-20; the model card
     # then said 5e-4)
@@ -82,26 +83,26 @@ class RebuildConfig:
     # the controller DAgger rollouts drive through: the node's depth guard after each decision,
     # the correction gate (train.dagger). Both off for rounds 1-4 of the shipped checkpoint
     dagger_guard: bool = False
-    dagger_correction: bool = False
+    dagger_correction: bool = False  # see dagger_guard
     # continue from a trained checkpoint instead of stage 1: the DAgger rounds first_round ..
     # dagger_rounds start from it (their seeds and betas are those of their round numbers), and
-    # their BC runs on the expert data and those rounds only (model card, "r5")
+    # their BC runs on the expert data, those rounds and extra_data (model card, "r5")
     init_checkpoint: str = ''
-    first_round: int = 1
+    first_round: int = 1  # with init_checkpoint: the first round to run
     # episode directories of earlier runs (e.g. another rebuild's data/dagger_5) that every BC
     # round and stage 2 train on besides this run's own data; each must hold episodes
     extra_data: list[str] = field(default_factory=list)
-    stage2_steps: int = 800
+    stage2_steps: int = 800  # stage 2 (Spatial Perception, correction) steps, encoders frozen
     # stage 2 weighs errors near obstacles up (EANavConfig.distance_near_gain); 0: the plain
     # Huber of the shipped model. 3 was tried (model card, "Tried and not shipped")
     distance_near_gain: float = 0.0
     # stage 2: a correction bin is labelled feasible only with this clearance, m (0: the
     # shipped rule, collision-free; TrainConfig.feasible_clearance_m)
     feasible_clearance_m: float = 0.0
-    label_stride: int = 10
-    val_episodes: int = 24
-    hindsight_prob: float = 0.3
-    progress: bool = True
+    label_stride: int = 10  # stage 2: exact labels for every n-th frame
+    val_episodes: int = 24  # fresh episodes tau is calibrated on
+    hindsight_prob: float = 0.3  # share of samples whose goal is relabelled to a later pose
+    progress: bool = True  # progress bars
 
 
 def _log(out: Path, step: str, info: dict, did_work: bool = True) -> None:
