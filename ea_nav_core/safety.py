@@ -43,12 +43,14 @@ measured failure of a 'no closer than now' rule, where each tick's small move sh
 millimetres until contact).
 
 Fallback. An unsafe command is replaced by the first safe one of: v scaled by 0.5 and 0.25; a
-turn in place to the side of w at max(|w|, ``turn_rate_rad_s``), or to the side of the fallback's
-previous turn when the tick before also turned in place (without that, the side flipped each tick
-with the velocity estimate and the body dithered where it stood: the same traced gap failure);
-the same turn the other way;
-backing off straight at ``reverse_m_s`` (when it is > 0; checked against the remembered points
-like any move, though the camera does not see behind); (0, 0). The turn is never slower than
+turn in place at max(|w|, ``turn_rate_rad_s``) to the side of w, or, with ``keep_turn_side``
+(the default) when the tick before also turned in place, to that turn's side; the same turn the
+other way; backing off straight at ``reverse_m_s`` (when it is > 0; checked against the
+remembered points like any move, though the camera does not see behind); (0, 0). Without
+``keep_turn_side`` the side followed w and the velocity estimate and flipped from tick to tick
+(traced in the gap world: the body swung +-0.02 rad where it stood for tens of seconds; in
+front of a wall it rocked at one angle, where with it the body sweeps to one side until that
+side is blocked, then to the other). The turn is never slower than
 ``turn_rate_rad_s``: a plan pushing straight at a wall has w near 0, and a (0, ~0) fallback held
 bodies still in front of it until they timed out (measured in the gap worlds: the Go2's success
 fell from 44 to 20-24 % with a (0, w) fallback, 32 % with this one). Reversing is off by
