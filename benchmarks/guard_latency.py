@@ -5,7 +5,8 @@ tick time beside it for scale.
 
 Drives each robot through an indoor world of the simulator (seed 720003, a fixed weave of
 commands) and times ``add_depth`` + ``check`` per tick (sweeps from the body's velocity, and at
-64 x 64 also the at-rest sweep, ``track_velocity=False``) at the evaluation's 64 x 64 depth, and at
+64 x 64 also the at-rest sweep, ``track_velocity=False``, and the memory that forgets by time
+instead of by view, ``view_memory=False``) at the evaluation's 64 x 64 depth, and at
 640 x 480 (a second simulator in lockstep renders it) with the node's ray sampling
 (``ea_nav_ros.guard_wiring``: 64 rays across), against
 one ``Policy.step`` of the shipped tiny checkpoint on the same frames. Prints median / p90 ms and
@@ -58,13 +59,24 @@ def run(robot: str, ticks: int, policy: Policy) -> None:
         mount,
         guard_config(profile, track_velocity=False),
     )
-    t_small, t_big, t_rest, t_policy = [], [], [], []
+    by_time = DepthGuard(
+        profile.embodiment,
+        intrinsics_matrix(cam),
+        mount,
+        guard_config(profile, view_memory=False),
+    )
+    t_small, t_big, t_rest, t_time, t_policy = [], [], [], [], []
     policy.reset()
     for i in range(ticks):
         rgb, depth = sim.render()
         _, big_depth = big_sim.render()
         cmd = (0.6 * profile.max_linear_speed, 0.8 * math.sin(0.15 * i))
-        runs = ((small, depth, t_small), (big, big_depth, t_big), (at_rest, depth, t_rest))
+        runs = (
+            (small, depth, t_small),
+            (big, big_depth, t_big),
+            (at_rest, depth, t_rest),
+            (by_time, depth, t_time),
+        )
         for guard, depth_m, out in runs:
             guard.velocity = (sim.v, sim.w)  # what apply() estimates from the sent commands
             t0 = time.perf_counter()
@@ -77,12 +89,14 @@ def run(robot: str, ticks: int, policy: Policy) -> None:
         for s in (sim, big_sim):
             if s.step(*cmd).collided:  # keep weaving from where it stands
                 s.step(0.0, 0.5)
-    n_small, n_big = (len(g.points_base(sim.pose)) for g in (small, big))
+    n_small, n_big, n_time = (len(g.points_base(sim.pose)) for g in (small, big, by_time))
     print(f'{robot}:')
     print(f'  guard, 64 x 64 depth     {_stats(t_small)}  ({n_small} points)')
     print(f'  guard, 640 x 480 depth   {_stats(t_big)}  ({n_big} points)')
     print(f'  guard, 64 x 64, at rest  {_stats(t_rest)}  (track_velocity=False)')
     print(f'  velocity tracking / at rest, median: {np.median(t_small) / np.median(t_rest):.2f}')
+    print(f'  guard, 64 x 64, by time  {_stats(t_time)}  ({n_time} points, view_memory=False)')
+    print(f'  view memory / by time, median: {np.median(t_small) / np.median(t_time):.2f}')
     print(f'  Policy.step (tiny, fp32) {_stats(t_policy)}')
     ratio = np.median(t_small) / np.median(t_policy)
     print(f'  guard / policy tick, median: {ratio:.2f}')

@@ -310,9 +310,8 @@ class DepthGuard:
         depth = np.where(np.isfinite(depth) & (depth > 0.0), depth, 0.0)  # no return: 0
         rows, cols = depth.shape
         padded = np.pad(depth, 1, mode='edge')  # the border pixels stand for themselves
-        nearest = np.min(
-            [padded[i : i + rows, j : j + cols] for i in range(3) for j in range(3)], axis=0
-        )
+        across = np.minimum(np.minimum(padded[:-2], padded[1:-1]), padded[2:])  # 3 x 3 min,
+        nearest = np.minimum(np.minimum(across[:, :-2], across[:, 1:-1]), across[:, 2:])
         base = np.column_stack([odom_to_base(self._xy, odom_pose), self._z])
         cam = base_to_camera(base, self.mount)
         zc = cam[:, 2]
