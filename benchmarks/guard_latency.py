@@ -6,7 +6,8 @@ tick time beside it for scale.
 Drives each robot through an indoor world of the simulator (seed 720003, a fixed weave of
 commands) and times ``add_depth`` + ``check`` per tick (sweeps from the body's velocity, and at
 64 x 64 also the at-rest sweep, ``track_velocity=False``, and the memory that forgets by time
-instead of by view, ``view_memory=False``) at the evaluation's 64 x 64 depth, and at
+instead of by view, ``view_memory=False``; the four take turns going first) at the
+evaluation's 64 x 64 depth, and at
 640 x 480 (a second simulator in lockstep renders it) with the node's ray sampling
 (``ea_nav_ros.guard_wiring``: 64 rays across), against
 one ``Policy.step`` of the shipped tiny checkpoint on the same frames. Prints median / p90 ms and
@@ -77,7 +78,9 @@ def run(robot: str, ticks: int, policy: Policy) -> None:
             (at_rest, depth, t_rest),
             (by_time, depth, t_time),
         )
-        for guard, depth_m, out in runs:
+        # the order rotates every tick: whichever runs first after the render pays ~0.3 ms of
+        # cold caches (measured: fixed order made the first guard look 2x slower than the last)
+        for guard, depth_m, out in runs[i % len(runs) :] + runs[: i % len(runs)]:
             guard.velocity = (sim.v, sim.w)  # what apply() estimates from the sent commands
             t0 = time.perf_counter()
             guard.add_depth(depth_m, sim.pose, sim.time_s)
