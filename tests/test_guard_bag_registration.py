@@ -7,18 +7,17 @@ the expert through the gap; depth 15 Hz with D435-like noise, odometry 20 Hz (od
 frame: the simulator has no drift), so the world's boxes are the truth to measure against.
 """
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ea_nav_core.data.exact_labels import box_outline_points, relevant_box_rows
 from ea_nav_core.embodiment import robot_profile
-from ea_nav_core.pointcloud import CameraMount
+from ea_nav_core.evaluate.closed_loop import camera_mount
 from ea_nav_core.pose_history import PoseHistory
 from ea_nav_core.safety import DepthGuard, guard_config
 from ea_nav_core.sim import make_world
-from ea_nav_core.sim.worlds import relevant_obstacles
 from msg_adapters.bag_reader import open_bag
 from msg_adapters.camera_info import camera_info_to_intrinsics
 from msg_adapters.images import image_to_depth
@@ -44,32 +43,18 @@ def recording():
     return odom, depth, info
 
 
-def _outline(world, embodiment, step_m=0.005) -> np.ndarray:
-    pts = []
-    for box in relevant_obstacles(world, embodiment):
-        corners = box.corners_xy()
-        for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
-            n = max(2, int(np.hypot(*(b - a)) / step_m))
-            pts.append(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))
-    return np.concatenate(pts)
-
-
 def _memory_error_m(recording, lag_ms: float) -> np.ndarray:
     """Distance [m] of every remembered point to the nearest true box edge after the whole bag,
     each frame placed at the odometry pose ``lag_ms`` after its stamp."""
     odom, depth, K = recording
     profile = robot_profile('turtlebot4')
-    mount = CameraMount(
-        height_m=profile.camera_height,
-        pitch_rad=math.radians(profile.camera_pitch_deg),
-        x_m=profile.embodiment.length / 2,
-    )
-    guard = DepthGuard(profile.embodiment, K, mount, guard_config(profile))
+    guard = DepthGuard(profile.embodiment, K, camera_mount(profile), guard_config(profile))
     for stamp_ns, depth_m in depth:
         pose = odom.at(stamp_ns + int(lag_ms * 1e6), tolerance_ns=100_000_000)
         if pose is not None:
             guard.add_depth(depth_m, pose, stamp_ns * 1e-9)
-    outline = _outline(make_world('gap', 0), profile.embodiment)
+    rows = relevant_box_rows(make_world('gap', 0).obstacle_array(), profile.embodiment)
+    outline = box_outline_points(rows, spacing_m=0.005)
     pts = guard.points_base((0.0, 0.0, 0.0))  # at the odom origin: odom coordinates
     assert len(pts) > 50  # the gap's walls were seen
     return np.min(np.linalg.norm(pts[:, None, :] - outline[None, :, :], axis=2), axis=1)
