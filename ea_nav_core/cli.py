@@ -23,6 +23,7 @@ import re
 import sys
 import types
 import typing
+from pathlib import Path
 
 __all__ = ['main', 'build_parser']
 
@@ -165,6 +166,21 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from ea_nav_core.evaluate.compare import compare
+
+    text, _ = compare(args.a, args.b, args.method, args.method_b)
+    print(text)
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(out.suffix + '.tmp')
+        tmp.write_text(text)
+        tmp.replace(out)
+        print(f'[ea-nav compare] wrote {out}')
+    return 0
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     import torch
 
@@ -251,6 +267,16 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser('eval', help="the paper's five experiments -> Markdown + PNG")
     _add_dataclass_flags(ev, EvalConfig)
     ev.set_defaults(func=_eval)
+
+    cmp = sub.add_parser(
+        'compare', help='two evaluations paired by world: differences with 95 % intervals'
+    )
+    cmp.add_argument('a', help='ea-nav eval --out directory A (e.g. the candidate)')
+    cmp.add_argument('b', help='ea-nav eval --out directory B (e.g. the shipped model)')
+    cmp.add_argument('--method', default='ours_corr', help='method of A (Table 4 / 5 rows)')
+    cmp.add_argument('--method-b', default=None, help='method of B (default: --method)')
+    cmp.add_argument('--out', default='', help='also write the Markdown report here')
+    cmp.set_defaults(func=_compare)
 
     cal = sub.add_parser('calibrate', help='choose tau on validation episodes, store it')
     cal.add_argument('--checkpoint', required=True, help='.safetensors to calibrate')
