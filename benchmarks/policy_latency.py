@@ -26,7 +26,12 @@ import numpy as np
 import torch
 
 from ea_nav_core.embodiment import Embodiment
-from ea_nav_core.inference import FAST_DISTANCE_TOL_M, FAST_WAYPOINT_TOL_M
+from ea_nav_core.inference import (
+    FAST_DISTANCE_TOL_M,
+    FAST_WAYPOINT_TOL_M,
+    fast_precision,
+    native_bf16,
+)
 from ea_nav_core.model import EANav, EANavConfig
 from ea_nav_core.policy import Policy
 
@@ -155,7 +160,11 @@ def main() -> None:
         if device.type == 'cuda'
         else f'{platform.processor() or platform.machine()}, {args.threads} threads'
     )
-    print(f'device: {name}; torch {torch.__version__}; batch 1')
+    print(
+        f'device: {name}; torch {torch.__version__}; batch 1; native bf16: '
+        f'{"yes" if native_bf16(device) else "no"} (the fast path runs '
+        f'{fast_precision(device)} weights here)'
+    )
     global YARD
     YARD = Yardstick(device)
     y0 = YARD.ms()
@@ -248,7 +257,7 @@ def fast_rows(model, cfg, frames, ref_plans, device) -> list[tuple]:
     encode_s = []
     for case, thr in (('safe', -1e9), ('gate', 1e9)):
         (med, p90, yc), plans = run_ticks(fast, frames, thr, encode_times=encode_s)
-        rows.append((f'paper  fast tick {case}', med, p90, yc))
+        rows.append((f'paper  fast ({fast.precision}) tick {case}', med, p90, yc))
     enc_med, enc_p90 = stats_ms(encode_s)
     rows.append(('paper  fast RGB encode off tick, per frame', enc_med, enc_p90, yc))
     fast.close()

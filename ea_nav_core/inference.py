@@ -5,8 +5,9 @@
 - ``'reference'`` (default): the model as given (fp32 unless ``precision='bf16'``); each tick
   encodes its own RGB frame (once, then it is cached) and the depth frame. The slow path every
   other path is measured against.
-- ``'fast'``: bfloat16 weights (AMX / AVX-512-BF16 matrix units on CPUs that have them, tensor
-  cores on CUDA; normalisation and kinematics stay float32), the depth encoder's weights in
+- ``'fast'``: bfloat16 weights where the hardware multiplies bf16 natively (AMX /
+  AVX-512-BF16 on CPUs that have them, tensor cores on CUDA; normalisation and kinematics stay
+  float32; elsewhere fp32 weights, ``fast_precision``), the depth encoder's weights in
   channels-last layout (ConvNeXt's per-block NCHW <-> NHWC permutes then need no copies) and
   RGB frames encoded **off the control tick**:
   ``Policy.submit_frame(rgb, stamp_s)`` (the node calls it for every decoded RGB frame) hands
@@ -49,6 +50,8 @@ __all__ = [
     'FAST_WAYPOINT_TOL_M',
     'INFERENCE_MODES',
     'FramePrefetcher',
+    'fast_precision',
+    'native_bf16',
     'prepare_model',
 ]
 
@@ -59,6 +62,30 @@ PREFETCH_WAIT_S = 2.0  # s, longest wait of a tick for the encoding of its own f
 # largest raw waypoint difference [m] and largest predicted distance difference [m].
 FAST_WAYPOINT_TOL_M = 0.02
 FAST_DISTANCE_TOL_M = 0.05
+
+
+def native_bf16(device: str | torch.device = 'cpu') -> bool:
+    """Whether ``device`` multiplies bfloat16 in hardware, so bf16 weights make it faster.
+
+    CUDA: ``torch.cuda.is_bf16_supported()``. CPU: AVX-512-BF16 or AMX-BF16 tiles (x86; what
+    ``torch.cpu`` reports). Without them PyTorch emulates bf16 by converting every operand: on
+    an AMD EPYC (Zen 3, AVX2 only) the paper preset's bf16 tick measured 17x the fp32
+    yardstick against 3.1x for fp32 (``benchmarks/policy_latency.py``, 2026-12-23). Other CPUs
+    (e.g. ARM) count as without: fp32 is the safe choice there until measured.
+    """
+    device = torch.device(device)
+    if device.type == 'cuda':
+        return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
+    if device.type != 'cpu':
+        return False
+    checks = ('_is_avx512_bf16_supported', '_is_amx_tile_supported')
+    return any(bool(getattr(torch.cpu, name, lambda: False)()) for name in checks)
+
+
+def fast_precision(device: str | torch.device = 'cpu') -> str:
+    """The fast path's weight precision on ``device``: 'bf16' where it is native, else 'fp32'
+    (the fast path then keeps its other parts: RGB off the tick, channels-last depth)."""
+    return 'bf16' if native_bf16(device) else 'fp32'
 
 
 def prepare_model(model, precision: str, channels_last: bool = False):

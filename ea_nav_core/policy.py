@@ -78,7 +78,13 @@ import torch
 from .control import DEFAULT_RISK_THRESHOLD_M
 from .correction import BINS_DEG, decode_correction, rotate_trajectory, verified_correction
 from .embodiment import Embodiment
-from .inference import DEFAULT_PREFETCH_INTERVAL_S, INFERENCE_MODES, FramePrefetcher, prepare_model
+from .inference import (
+    DEFAULT_PREFETCH_INTERVAL_S,
+    INFERENCE_MODES,
+    FramePrefetcher,
+    fast_precision,
+    prepare_model,
+)
 from .model import EANav
 from .model.checkpoint import CheckpointError, load_checkpoint, read_metadata
 from .model.kinematics import waypoints_to_actions
@@ -285,7 +291,8 @@ class Policy:
         """``cache_frames=False`` re-encodes all k frames every tick (reference / benchmark).
 
         ``precision='bf16'`` casts the model's weights to bfloat16 in place (normalisation and
-        kinematics stay float32); None: 'fp32', or 'bf16' for ``inference='fast'``.
+        kinematics stay float32); None: 'fp32', or for ``inference='fast'`` 'bf16' where the
+        device multiplies bf16 natively and 'fp32' elsewhere (``inference.fast_precision``).
         ``inference``: 'reference' or 'fast' (module docstring, ``ea_nav_core.inference``; the
         fast path also casts the model in place). ``prefetch_interval_s`` and
         ``max_rgb_lag_s`` (None: half of ``frame_interval_s``) tune the fast path's off-tick
@@ -298,7 +305,7 @@ class Policy:
         if inference not in INFERENCE_MODES:
             raise ValueError(f'inference must be one of {INFERENCE_MODES}, got {inference!r}')
         if precision is None:
-            precision = 'bf16' if inference == 'fast' else 'fp32'
+            precision = fast_precision(device) if inference == 'fast' else 'fp32'
         if precision not in PRECISIONS:
             raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
         fast = inference == 'fast'

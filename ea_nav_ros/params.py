@@ -188,8 +188,9 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
         'inference': (
             'reference',
             _plain(
-                'Policy inference path: reference (fp32) or fast (bf16 weights, RGB frames '
-                'encoded off the control tick; ea_nav_core.inference).',
+                'Policy inference path: reference (fp32) or fast (bf16 weights where the '
+                'device multiplies bf16 natively, else fp32; RGB frames encoded off the '
+                'control tick; ea_nav_core.inference).',
                 _STRING,
                 read_only=True,
             ),

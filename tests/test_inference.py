@@ -9,7 +9,12 @@ import torch
 
 from ea_nav_core.correction import BINS_DEG
 from ea_nav_core.embodiment import Embodiment
-from ea_nav_core.inference import FAST_DISTANCE_TOL_M, FAST_WAYPOINT_TOL_M
+from ea_nav_core.inference import (
+    FAST_DISTANCE_TOL_M,
+    FAST_WAYPOINT_TOL_M,
+    fast_precision,
+    native_bf16,
+)
 from ea_nav_core.model import EANav, EANavConfig
 from ea_nav_core.policy import Policy
 
@@ -68,7 +73,7 @@ def reduced_paper():
 )
 def test_fast_path_stays_within_its_bounds_of_fp32(reduced_paper, risk_threshold, verify):
     a, b = twin(reduced_paper)
-    ref, fast = Policy(a), Policy(b, inference='fast')
+    ref, fast = Policy(a), Policy(b, inference='fast', precision='bf16')
     assert fast.precision == 'bf16' and fast.model.compute_dtype == torch.bfloat16
     worst_wp = worst_dist = 0.0
     for i, (rgb, depth) in enumerate(frames(6, 64)):
@@ -161,7 +166,7 @@ def test_a_bad_frame_does_not_stop_the_thread():
 def test_fast_path_without_submitted_frames_is_the_bf16_reference():
     a, b = twin(EANavConfig.preset('tiny'))
     a.input_encoder.depth_encoder.to(memory_format=torch.channels_last)  # as the fast path
-    bf16, fast = Policy(a, precision='bf16'), Policy(b, inference='fast')
+    bf16, fast = Policy(a, precision='bf16'), Policy(b, inference='fast', precision='bf16')
     assert not bf16.submit_frame(np.zeros((4, 4, 3), np.uint8), 0.0)  # reference: no thread
     for i, (rgb, depth) in enumerate(frames(4, 64)):
         p = tick(bf16, rgb, depth, 0.2 * i, risk_threshold=1e9)
@@ -169,6 +174,24 @@ def test_fast_path_without_submitted_frames_is_the_bf16_reference():
         assert np.array_equal(p.raw_waypoints, q.raw_waypoints)
         assert np.array_equal(p.distances, q.distances)
     fast.close()
+
+
+@pytest.mark.parametrize(
+    ('avx512_bf16', 'amx', 'want'),
+    [(False, False, 'fp32'), (True, False, 'bf16'), (False, True, 'bf16')],
+)
+def test_fast_path_uses_bf16_only_where_the_cpu_multiplies_it(monkeypatch, avx512_bf16, amx, want):
+    # without AVX-512-BF16 / AMX, torch emulates bf16: 17x the yardstick on an AVX2 EPYC
+    monkeypatch.setattr(torch.cpu, '_is_avx512_bf16_supported', lambda: avx512_bf16)
+    monkeypatch.setattr(torch.cpu, '_is_amx_tile_supported', lambda: amx)
+    assert native_bf16('cpu') is (want == 'bf16')
+    fast = Policy(EANav(EANavConfig.preset('tiny')), inference='fast')
+    assert fast.precision == want
+    dtype = torch.bfloat16 if want == 'bf16' else torch.float32
+    assert fast.model.compute_dtype == dtype
+    fast.close()
+    # an explicit precision wins over the detection
+    assert Policy(EANav(EANavConfig.preset('tiny')), precision='fp32').precision == 'fp32'
 
 
 def test_tiny_reference_is_unchanged_by_the_inference_switch():
@@ -218,7 +241,7 @@ def test_inference_parameter_selects_the_path_the_node_loads(tmp_path):
     save_checkpoint(EANav(EANavConfig.preset('tiny')), path, {'trained': 'false'})
     settings = settings_from_values(_node_values(checkpoint=str(path), inference='fast'))
     policy, _ = load_policy(settings)
-    assert policy.inference == 'fast' and policy.precision == 'bf16'
+    assert policy.inference == 'fast' and policy.precision == fast_precision('cpu')
     assert policy.device.type == 'cpu'
     policy.close()
 
