@@ -183,7 +183,7 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
             # wall time: it fires when /clock stalls or never comes (use_sim_time)
             clock=Clock(clock_type=ClockType.STEADY_TIME) if self._wall_watchdog else None,
         )
-        self.get_logger().info(ready_line(settings, self._inputs.rgb_topic))
+        self.get_logger().info(ready_line(settings, self._inputs.rgb_topic, self._policy))
 
     # ------------------------------------------------------------------ start-up
     def _declare(self, policy) -> NodeSettings:

@@ -61,12 +61,18 @@ def load_policy(settings):
     return policy, metadata
 
 
-def ready_line(settings, rgb_topic: str) -> str:
-    """The one line the node logs once it runs: robot, body [m], limits, rate, device."""
+def ready_line(settings, rgb_topic: str, policy=None) -> str:
+    """The one line the node logs once it runs: robot, body [m], limits, rate, device, and
+    for ``inference:=fast`` the weight precision ``policy`` chose for this device."""
     body = settings.embodiment
-    return (
+    line = (
         f'ea_nav ready: robot={settings.robot} body L={body.length:.3f} W={body.width:.3f} '
         f'H={body.height:.3f} P_max={body.max_traversable_height:.3f} m, '
         f'v<={settings.max_linear_speed} m/s, w<={settings.max_angular_speed} rad/s, '
         f'{settings.control_rate_hz} Hz on {settings.device}, rgb from {rgb_topic}'
     )
+    if policy is not None and getattr(policy, 'inference', 'reference') == 'fast':
+        line += f', inference fast with {policy.precision} weights'
+        if policy.precision != 'bf16':
+            line += ' (this device has no native bf16)'
+    return line

@@ -232,7 +232,7 @@ def _node_values(**changes) -> dict:
 def test_inference_parameter_selects_the_path_the_node_loads(tmp_path):
     from ea_nav_core.model.checkpoint import save_checkpoint
     from ea_nav_ros.params import settings_from_values
-    from ea_nav_ros.startup import load_policy
+    from ea_nav_ros.startup import load_policy, ready_line
 
     assert settings_from_values(_node_values()).inference == 'reference'
     with pytest.raises(ValueError, match='parameter inference'):
@@ -243,6 +243,10 @@ def test_inference_parameter_selects_the_path_the_node_loads(tmp_path):
     policy, _ = load_policy(settings)
     assert policy.inference == 'fast' and policy.precision == fast_precision('cpu')
     assert policy.device.type == 'cpu'
+    line = ready_line(settings, 'camera/color/image_raw', policy)
+    assert f'inference fast with {policy.precision} weights' in line
+    assert ('no native bf16' in line) is (policy.precision == 'fp32')
+    assert 'inference' not in ready_line(settings, 'camera/color/image_raw')
     policy.close()
 
 
