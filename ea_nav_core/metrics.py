@@ -26,6 +26,7 @@ __all__ = [
     'Episode',
     'correction_metrics',
     'navigation_metrics',
+    'paired_difference',
     'perception_metrics',
     'random_correction_baseline',
     'rate_difference_interval',
@@ -263,3 +264,26 @@ def rate_difference_interval(
     lo = d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2)
     hi = d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2)
     return d, lo, hi
+
+
+def paired_difference(fa, fb) -> dict:
+    """Rate of the flags ``fa`` minus that of ``fb``, the two paired episode by episode.
+
+    Returns n, the rates a and b, d, lo, hi (:func:`rate_difference_interval`) and the
+    discordant pairs: ``a_only`` (a has the flag, b not) and ``b_only``.
+    """
+    fa, fb = [bool(x) for x in fa], [bool(y) for y in fb]
+    if len(fa) != len(fb):
+        raise ValueError(f'paired_difference: {len(fa)} flags against {len(fb)}')
+    n = len(fa)
+    d, lo, hi = rate_difference_interval(sum(fa), n, sum(fb), n)
+    return {
+        'n': n,
+        'a': sum(fa) / n if n else math.nan,
+        'b': sum(fb) / n if n else math.nan,
+        'd': d,
+        'lo': lo,
+        'hi': hi,
+        'a_only': sum(x and not y for x, y in zip(fa, fb, strict=True)),
+        'b_only': sum(y and not x for x, y in zip(fa, fb, strict=True)),
+    }

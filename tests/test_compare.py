@@ -42,7 +42,7 @@ def test_paired_difference_counts_discordant_worlds(tmp_path):
     assert sr['n'] == 10
     assert sr['a'] == pytest.approx(0.8) and sr['b'] == pytest.approx(0.6)
     assert sr['d'] == pytest.approx(0.2) and sr['lo'] < 0.2 < sr['hi']
-    assert (sr['won'], sr['lost']) == (4, 2)
+    assert (sr['a_only'], sr['b_only']) == (4, 2)
     cr = summary['table4_navigation']['collided']
     assert (cr['a'], cr['b']) == (0.0, 0.1)
     # a collision of B counts as a world where A did better
@@ -88,7 +88,7 @@ def test_embodiment_table_compares_route_match_per_size(tmp_path):
     _write(tmp_path / 'b' / 'table5_embodiment_episodes.csv', b, columns)
     text, summary = compare(tmp_path / 'a', tmp_path / 'b')
     rm = summary['table5_embodiment']['route_match']
-    assert (rm['a'], rm['b'], rm['won'], rm['lost']) == (0.5, 1.0, 0, 4)
+    assert (rm['a'], rm['b'], rm['a_only'], rm['b_only']) == (0.5, 1.0, 0, 4)
     assert '| go2 gap Body | 4 | 100.0 | 100.0 |' in text
     assert '| go2 gap Body++ | 4 | 0.0 | 100.0 |' in text
 

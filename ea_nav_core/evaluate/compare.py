@@ -4,12 +4,13 @@
 (``table4_navigation_episodes.csv``, ``table5_embodiment_episodes.csv``) from two output
 directories, pairs the episodes by (method, world kind, world seed, body) and reports, per cell
 and pooled, each rate of A and of B, their difference in percentage points with Newcombe's 95 %
-interval, and the discordant worlds (won: A has the flag and B not; lost: the other way round).
+interval, and the discordant worlds (``a_only``: A has the flag and B not; ``b_only``: the
+other way round).
 Both evaluations must have run the same held-out worlds (``ea-nav eval`` draws them from the
 same seeds): episodes found in only one are counted and left out, never paired across worlds.
 
 The interval treats the two rates as independent, so for two checkpoints on the same worlds it
-is conservative; the won / lost counts are what a sign test would use.
+is conservative; the discordant counts are what a sign test would use.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ea_nav_core.evaluate.report import fmt_diff, fmt_pct, markdown_table
-from ea_nav_core.metrics import rate_difference_interval
+from ea_nav_core.metrics import paired_difference
 
 # the tables ``ea-nav eval`` writes, with the flags compared in each
 TABLES = {
@@ -84,28 +85,15 @@ def pair(a: list[Episode], b: list[Episode]) -> tuple[list[tuple[Episode, Episod
 
 
 def paired_row(pairs: list[tuple[Episode, Episode]], flag: str) -> dict:
-    """Rates of ``flag`` in A and B over ``pairs``, their difference and the discordant pairs."""
-    fa = [x.flags[flag] for x, _ in pairs]
-    fb = [y.flags[flag] for _, y in pairs]
-    n = len(pairs)
-    d, lo, hi = rate_difference_interval(sum(fa), n, sum(fb), n)
-    return {
-        'n': n,
-        'a': sum(fa) / n if n else float('nan'),
-        'b': sum(fb) / n if n else float('nan'),
-        'd': d,
-        'lo': lo,
-        'hi': hi,
-        'won': sum(x and not y for x, y in zip(fa, fb, strict=True)),
-        'lost': sum(y and not x for x, y in zip(fa, fb, strict=True)),
-    }
+    """``metrics.paired_difference`` of ``flag`` over ``pairs`` (A first)."""
+    return paired_difference([x.flags[flag] for x, _ in pairs], [y.flags[flag] for _, y in pairs])
 
 
 def _won_lost(row: dict, flag: str) -> tuple[int, int]:
     """(worlds where A did better, worlds where B did) for ``flag``."""
     if HIGHER_IS_BETTER[flag]:
-        return row['won'], row['lost']
-    return row['lost'], row['won']
+        return row['a_only'], row['b_only']
+    return row['b_only'], row['a_only']
 
 
 def compare_table(

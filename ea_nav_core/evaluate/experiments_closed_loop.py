@@ -93,24 +93,13 @@ def paired_effect(a: list, b: list, flag: str = 'success') -> dict:
     """``flag`` rate of ``a`` minus that of ``b``, episodes paired by world (same order).
 
     Returns d, lo, hi (Newcombe's interval), n and the discordant worlds: ``a_only`` (a has the
-    flag, b not) and ``b_only``.
+    flag, b not) and ``b_only`` (``metrics.paired_difference``).
     """
-    from ea_nav_core.metrics import rate_difference_interval
+    from ea_nav_core.metrics import paired_difference
 
     if [o.world_seed for o in a] != [o.world_seed for o in b]:
         raise ValueError('paired_effect: the two methods ran on different worlds')
-    fa = [bool(getattr(o, flag)) for o in a]
-    fb = [bool(getattr(o, flag)) for o in b]
-    n = len(a)
-    d, lo, hi = rate_difference_interval(sum(fa), n, sum(fb), n)
-    return {
-        'd': d,
-        'lo': lo,
-        'hi': hi,
-        'n': n,
-        'a_only': sum(x and not y for x, y in zip(fa, fb, strict=True)),
-        'b_only': sum(y and not x for x, y in zip(fa, fb, strict=True)),
-    }
+    return paired_difference([getattr(o, flag) for o in a], [getattr(o, flag) for o in b])
 
 
 def _verdict(effect: dict, better: str = 'higher') -> str:
