@@ -71,7 +71,8 @@ def ready_line(settings, rgb_topic: str, policy=None) -> str:
         f'v<={settings.max_linear_speed} m/s, w<={settings.max_angular_speed} rad/s, '
         f'{settings.control_rate_hz} Hz on {settings.device}, rgb from {rgb_topic}'
     )
-    if policy is not None and policy.inference == 'fast':
+    # the node also runs with other policy objects, which may have no inference attribute
+    if getattr(policy, 'inference', 'reference') == 'fast':
         line += f', inference fast with {policy.precision} weights'
         if policy.precision != 'bf16':
             line += ' (this device has no native bf16)'
