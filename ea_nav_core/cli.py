@@ -167,6 +167,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    from ea_nav_core.atomic_files import write_text_atomic
     from ea_nav_core.evaluate.compare import compare
 
     text, _ = compare(args.a, args.b, args.method, args.method_b)
@@ -174,9 +175,7 @@ def _compare(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_suffix(out.suffix + '.tmp')
-        tmp.write_text(text)
-        tmp.replace(out)
+        write_text_atomic(out, text)
         print(f'[ea-nav compare] wrote {out}')
     return 0
 

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ea_nav_core.atomic_files import atomic_path
+
 __all__ = ['LabelledTrajectory', 'RiskLabels']
 
 
@@ -83,12 +85,10 @@ class RiskLabels:
         """Write the cache to ``path`` whole: a temporary file, then renamed (a killed build
         leaves no half-written cache behind)."""
         import json
-        import os
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + '.tmp')
-        with open(tmp, 'wb') as f:
+        with atomic_path(path) as tmp, open(tmp, 'wb') as f:
             np.savez_compressed(
                 f,
                 rec=self.rec,
@@ -100,7 +100,6 @@ class RiskLabels:
                 sources=np.array(self.sources, dtype=np.str_),
                 info=np.array(json.dumps(self.info, sort_keys=True)),
             )
-        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: str | Path, expected_sources: list[str] | None = None) -> RiskLabels:

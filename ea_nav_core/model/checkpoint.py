@@ -12,6 +12,8 @@ import os
 
 import torch
 
+from ea_nav_core.atomic_files import atomic_path
+
 from .config import EANavConfig
 from .eanav import EANav
 
@@ -43,7 +45,9 @@ def save_checkpoint(model: EANav, path, extra_metadata: dict[str, str] | None = 
     for name, tensor in model.state_dict().items():
         t = tensor.detach().to('cpu')
         state[name] = (t.float() if t.is_floating_point() else t).contiguous().clone()
-    save_file(state, path, metadata=metadata)
+    # a crash mid-write leaves the previous checkpoint, never a truncated one
+    with atomic_path(path, keep_extension=True) as tmp:
+        save_file(state, str(tmp), metadata=metadata)
 
 
 def read_metadata(path) -> dict[str, str]:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from ea_nav_core.atomic_files import atomic_path
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.sim.body import OdometryDrift
 from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
@@ -190,10 +190,8 @@ def episode_metadata(world, spec, camera: CameraConfig, frame_dt_s: float) -> di
 
 def write_npz_atomic(path: Path, data: dict) -> None:
     """``np.savez_compressed`` to a temporary name, then rename: never a half-written file."""
-    tmp = path.with_name(path.name + '.tmp')
-    with open(tmp, 'wb') as f:
+    with atomic_path(path) as tmp, open(tmp, 'wb') as f:
         np.savez_compressed(f, **data)
-    os.replace(tmp, path)
 
 
 def _write_episode(args) -> tuple[str, bool, bool]:

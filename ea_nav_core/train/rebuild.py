@@ -40,6 +40,8 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ea_nav_core.atomic_files import atomic_path, write_text_atomic
+
 __all__ = ['RebuildConfig', 'rebuild']
 
 ROBOT_MIX = ('scaled_robot', 'scaled_robot', 'scaled_robot', 'turtlebot4', 'go2',
@@ -112,9 +114,7 @@ def _log(out: Path, step: str, info: dict, did_work: bool = True) -> None:
     if not did_work and step in log:
         return
     log[step] = info
-    tmp = path.with_suffix('.tmp')
-    tmp.write_text(json.dumps(log, indent=2) + '\n')
-    tmp.replace(path)
+    write_text_atomic(path, json.dumps(log, indent=2) + '\n')
 
 
 def _logged(out: Path, step: str) -> dict:
@@ -289,16 +289,17 @@ def rebuild(cfg: RebuildConfig) -> Path:
 
         val = out / 'data' / 'val'
         _episodes(cfg, val, cfg.val_episodes, 200 + cfg.seed, 0.0)
-        tmp = out / 'model.tmp.safetensors'
-        shutil.copyfile(ckpt, tmp)
-        try:
-            sweep = calibrate_checkpoint(
-                str(tmp), [str(val)], None, exclude_data=data, report=str(out / 'calibration.md')
-            )
-            tau, criterion = sweep.tau, sweep.criterion
-        except ValueError as exc:  # e.g. no high-risk validation sample at toy sizes
-            tau, criterion = _default_tau(tmp, str(exc))
-        tmp.replace(final)
+        # calibration writes tau into the copy's metadata; model.safetensors appears when done
+        with atomic_path(final, keep_extension=True) as tmp:
+            shutil.copyfile(ckpt, tmp)
+            try:
+                sweep = calibrate_checkpoint(
+                    str(tmp), [str(val)], None, exclude_data=data,
+                    report=str(out / 'calibration.md'),
+                )  # fmt: skip
+                tau, criterion = sweep.tau, sweep.criterion
+            except ValueError as exc:  # e.g. no high-risk validation sample at toy sizes
+                tau, criterion = _default_tau(tmp, str(exc))
         _log(out, 'calibrate', {'tau': tau, 'criterion': criterion,
                                 'wall_s': time.perf_counter() - t0})  # fmt: skip
     return final

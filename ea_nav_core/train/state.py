@@ -18,11 +18,12 @@ truncated ``state.safetensors`` behind.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import torch
 from safetensors.torch import load_file, safe_open, save_file
+
+from ea_nav_core.atomic_files import atomic_path
 
 __all__ = ['save_train_state', 'load_train_state', 'read_state_metadata']
 
@@ -54,9 +55,8 @@ def save_train_state(
         'train_config': json.dumps(train_config, sort_keys=True),
         'model_config': json.dumps(model_config, sort_keys=True),
     }
-    tmp = path.with_name(path.name + '.tmp')
-    save_file(tensors, str(tmp), metadata=metadata)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp), metadata=metadata)
 
 
 def read_state_metadata(path: str | Path) -> dict:
