@@ -1,18 +1,23 @@
 """Candidate speed-ups of the paper preset's inference parts, against the yardstick, one run.
 
     python benchmarks/inference_candidates.py [--threads 2] [--rounds 8] [--onnx] [--compile]
+        [--bf16]
 
 Times each part of a paper-preset tick (batch 1, random weights) under each candidate:
 RGB encoder per frame (DINOv3-S), depth encoder (ConvNeXt-T) and the transformer heads with
 the correction gate (input encoder transformer, action head, Spatial Perception, Risk-Aware
 Correction, the re-check), as fp32, bf16 weights, fp32 weights under bf16 autocast,
-channels-last convolutions, int8 dynamic quantisation of every ``nn.Linear`` (heads), ONNX
+channels-last convolutions, int8 dynamic quantisation of every ``nn.Linear`` (heads, and the
+depth encoder, whose ConvNeXt blocks do most of their work in ``nn.Linear`` MLPs), ONNX
 Runtime for the depth encoder (``--onnx``, needs ``onnxruntime`` and ``onnx``, not in the
 requirements) and ``torch.compile`` of the bf16 heads (``--compile``, warm-up time printed).
 Candidates and the yardstick (one fp32 forward of timm ``vit_small_patch16_dinov3`` at 224)
 run interleaved, round by round, so that load from other processes hits all of them alike;
 median and min per candidate, ratios to the yardstick's median and min. The largest output
 difference to fp32 of each candidate is printed too. Prints only; asserts nothing.
+
+The bf16 candidates run only where the CPU multiplies bf16 natively
+(``ea_nav_core.inference.native_bf16``) or with ``--bf16``: emulated, each takes seconds.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import time
 import numpy as np
 import torch
 
+from ea_nav_core.inference import native_bf16
 from ea_nav_core.model import EANav, EANavConfig
 
 
@@ -88,12 +94,15 @@ def main() -> None:
     ap.add_argument('--rounds', type=int, default=8)
     ap.add_argument('--onnx', action='store_true')
     ap.add_argument('--compile', action='store_true')
+    ap.add_argument('--bf16', action='store_true', help='bf16 candidates without native bf16')
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print(
         f'{platform.processor() or platform.machine()}, {args.threads} threads, torch '
-        f'{torch.__version__}, load average {os.getloadavg()[0]:.2f}; batch 1'
+        f'{torch.__version__}, load average {os.getloadavg()[0]:.2f}; batch 1; '
+        f'native bf16: {"yes" if native_bf16("cpu") else "no"}'
     )
+    with_bf16 = args.bf16 or native_bf16('cpu')
     import timm
 
     torch.manual_seed(0)
@@ -117,6 +126,8 @@ def main() -> None:
         q8 = torch.ao.quantization.quantize_dynamic(
             copy.deepcopy(model), {torch.nn.Linear}, dtype=torch.qint8
         )
+        q8_cl = copy.deepcopy(q8)
+        q8_cl.input_encoder.depth_encoder.to(memory_format=torch.channels_last)
         cands = {
             'yardstick fp32': lambda: vit(x),
             'rgb/frame fp32': lambda: model.encode_frames(rgb),
@@ -132,7 +143,12 @@ def main() -> None:
             'heads+gate bf16 weights': lambda: heads(bf, feats, tokens, goal, body),
             'heads+gate autocast bf16': autocast(lambda: heads(model, feats, tokens, goal, body)),
             'heads+gate int8 dynamic': lambda: heads(q8, feats, tokens, goal, body),
+            'depth int8 dynamic': lambda: q8.encode_depth(depth),
+            'depth int8 dynamic channels-last': lambda: q8_cl.encode_depth(depth),
         }
+        if not with_bf16:
+            cands = {k: v for k, v in cands.items() if 'bf16' not in k}
+            notes.append('bf16 candidates left out: no native bf16 here (--bf16 runs them)')
         if args.onnx:
             made = onnx_depth(model, depth, args.threads)
             if made is not None:

@@ -1,11 +1,14 @@
 """Policy tick latency of both presets against a DINOv3-S/16 forward pass measured in the same run.
 
     python benchmarks/policy_latency.py [--threads 2] [--ticks 12] [--device cpu] [--presets paper]
+        [--bf16]
 
 Prints median / p90 ms per ``Policy.step`` (batch 1) with the frame cache, without it (all k
 frames re-encoded), the paper preset's bare RGB + depth encoder passes, the bf16 path, the
-fast path (``inference='fast'``: bf16, RGB encoded off the tick by ``submit_frame``; the tick
+fast path (``inference='fast'``: bf16 where native, else int8 linear layers on a CPU; RGB
+encoded off the tick by ``submit_frame``; the tick
 waits, untimed, until the frame is encoded, as a frame that arrived before the tick is) and
+the fast path at the precisions it did not pick (fp32, and int8 on a CPU) and
 their plan deviations from fp32, each also as a ratio to one fp32 forward pass of timm
 ``vit_small_patch16_dinov3`` at 224 x 224 (the yardstick). The yardstick runs before and after
 the whole run and, for every tick case, between its timed ticks (about 12 times): a case's
@@ -39,6 +42,7 @@ from ea_nav_core.policy import Policy
 # difference to the fp32 plan over the run, metres, and largest distance-head difference.
 BF16_WAYPOINT_TOL_M = 0.02
 BF16_DISTANCE_TOL_M = 0.05
+WITH_BF16 = False  # --bf16: the bf16 reference rows also where bf16 is emulated (seconds a tick)
 
 
 def sync(device):
@@ -152,7 +156,10 @@ def main() -> None:
     ap.add_argument('--ticks', type=int, default=12, help='timed ticks per case (paper preset)')
     ap.add_argument('--device', default='cpu')
     ap.add_argument('--presets', default='tiny,paper', help='comma-separated: tiny, paper')
+    ap.add_argument('--bf16', action='store_true', help='bf16 rows without native bf16 (slow)')
     args = ap.parse_args()
+    global WITH_BF16
+    WITH_BF16 = args.bf16
     torch.set_num_threads(args.threads)
     device = torch.device(args.device)
     name = (
@@ -227,8 +234,16 @@ def preset_rows(preset: str, ticks: int, device) -> list[tuple]:
             if preset == 'paper' and cache and case == 'gate':
                 ref_plans = plans
     if preset == 'paper':
-        rows += bf16_rows(model, cfg, frames, ref_plans, device)
+        if native_bf16(device) or WITH_BF16:
+            rows += bf16_rows(model, cfg, frames, ref_plans, device)
+        else:
+            print('bf16 reference rows left out: no native bf16 here (--bf16 runs them)')
         rows += fast_rows(model, cfg, frames, ref_plans, device)
+        # the fast path at the precisions it did not pick, for comparison in the same run
+        others = ('fp32', 'int8') if device.type == 'cpu' else ('fp32',)
+        for precision in others:
+            if precision != fast_precision(device):
+                rows += fast_rows(model, cfg, frames, ref_plans, device, precision=precision)
     return rows
 
 
@@ -248,23 +263,26 @@ def deviation(ref_plans, plans) -> dict:
     }
 
 
-def fast_rows(model, cfg, frames, ref_plans, device) -> list[tuple]:
-    """The fast path's rows (ticks, and the RGB encoding it moved off the tick); prints its
-    plan deviation from the fp32 ``ref_plans`` against ``ea_nav_core.inference``'s bounds."""
+def fast_rows(model, cfg, frames, ref_plans, device, precision=None) -> list[tuple]:
+    """The fast path's rows (ticks, and the RGB encoding it moved off the tick) at
+    ``precision`` (None: what the fast path picks on this device); prints its plan deviation
+    from the fp32 ``ref_plans`` against ``ea_nav_core.inference``'s bounds."""
     rows = []
-    fast = Policy(EANav(cfg).eval(), device=device, inference='fast')
-    fast.model.load_state_dict(model.state_dict())  # same weights, cast on copy
+    copy_ = EANav(cfg).eval()
+    copy_.load_state_dict(model.state_dict())  # same weights; the policy casts its own copy
+    fast = Policy(copy_, device=device, inference='fast', precision=precision)
     encode_s = []
     for case, thr in (('safe', -1e9), ('gate', 1e9)):
         (med, p90, yc), plans = run_ticks(fast, frames, thr, encode_times=encode_s)
         rows.append((f'paper  fast ({fast.precision}) tick {case}', med, p90, yc))
     enc_med, enc_p90 = stats_ms(encode_s)
-    rows.append(('paper  fast RGB encode off tick, per frame', enc_med, enc_p90, yc))
+    rows.append((f'paper  fast ({fast.precision}) RGB encode off tick', enc_med, enc_p90, yc))
     fast.close()
     d = deviation(ref_plans, plans)
     ok = d['wp'] < FAST_WAYPOINT_TOL_M and max(d['dist'], d['final']) < FAST_DISTANCE_TOL_M
     print(
-        f'fast vs fp32 plan (gate case): max waypoint diff {d["wp"] * 100:.2f} cm, max raw / '
+        f'fast ({fast.precision}) vs fp32 plan (gate case): max waypoint diff '
+        f'{d["wp"] * 100:.2f} cm, max raw / '
         f'final distance diff {d["dist"] * 100:.2f} / {d["final"] * 100:.2f} cm, same '
         f'correction decision {d["same_bin"]:.0%} of ticks -> {"within" if ok else "OUTSIDE"} '
         f'bounds ({FAST_WAYPOINT_TOL_M * 100:.0f} cm / {FAST_DISTANCE_TOL_M * 100:.0f} cm)'

@@ -2,19 +2,21 @@
 
 ``Policy(model, inference=...)``:
 
-- ``'reference'`` (default): the model as given (fp32 unless ``precision='bf16'``); each tick
-  encodes its own RGB frame (once, then it is cached) and the depth frame. The slow path every
-  other path is measured against.
-- ``'fast'``: bfloat16 weights where the hardware multiplies bf16 natively (AMX /
-  AVX-512-BF16 on CPUs that have them, tensor cores on CUDA; normalisation and kinematics stay
-  float32; elsewhere fp32 weights, ``fast_precision``), the depth encoder's weights in
-  channels-last layout (ConvNeXt's per-block NCHW <-> NHWC permutes then need no copies) and
-  RGB frames encoded **off the control tick**:
+- ``'reference'`` (default): the model as given (fp32 unless ``precision`` says otherwise);
+  each tick encodes its own RGB frame (once, then it is cached) and the depth frame. The slow
+  path every other path is measured against.
+- ``'fast'``: the device's fastest measured precision (``fast_precision``): bfloat16 weights
+  where the hardware multiplies bf16 natively (AMX / AVX-512-BF16 CPUs, tensor cores on CUDA;
+  normalisation and kinematics stay float32), on other CPUs int8 dynamically quantised linear
+  layers in the depth encoder and the transformer heads (``quantize_linear_int8``; the RGB
+  encoder, convolutions and attention products stay fp32), fp32 on other devices; the depth
+  encoder's weights in channels-last layout (ConvNeXt's per-block NCHW <-> NHWC permutes then
+  need no copies); and RGB frames encoded **off the control tick**:
   ``Policy.submit_frame(rgb, stamp_s)`` (the node calls it for every decoded RGB frame) hands
   the frame to one background thread, which encodes the newest submitted frame and keeps it in
   the policy's feature cache. The tick then runs the depth encoder and the transformer heads
-  only (bf16 autocast, int8 dynamic quantisation, ONNX Runtime and ``torch.compile`` were
-  measured and not taken: ``benchmarks/inference_candidates.py``).
+  only (bf16 autocast, ONNX Runtime and ``torch.compile`` were measured and not taken, and
+  int8 where bf16 is native: ``benchmarks/inference_candidates.py``).
   Rules (``FramePrefetcher``):
 
   * only the newest pending frame is kept; a frame less than ``prefetch_interval_s`` after the
@@ -27,7 +29,8 @@
     stamp by less than ``max_rgb_lag_s`` (default half a history interval, the tolerance every
     other history slot already has; ``Plan.rgb_lag_s`` says by how much); otherwise the tick
     encodes the frame itself as the reference path does. A policy that is never given frames
-    through ``submit_frame`` therefore behaves like a bf16 reference policy.
+    through ``submit_frame`` therefore behaves like a reference policy at the fast path's
+    precision.
 
 Deviation from the reference on the same weights and frames is measured by
 ``benchmarks/policy_latency.py`` and bounded in ``tests/test_inference.py``
@@ -53,6 +56,7 @@ __all__ = [
     'fast_precision',
     'native_bf16',
     'prepare_model',
+    'quantize_linear_int8',
 ]
 
 INFERENCE_MODES = ('reference', 'fast')
@@ -83,18 +87,61 @@ def native_bf16(device: str | torch.device = 'cpu') -> bool:
 
 
 def fast_precision(device: str | torch.device = 'cpu') -> str:
-    """The fast path's weight precision on ``device``: 'bf16' where it is native, else 'fp32'
-    (the fast path then keeps its other parts: RGB off the tick, channels-last depth)."""
-    return 'bf16' if native_bf16(device) else 'fp32'
+    """The fast path's weight precision on ``device``: 'bf16' where it is native; on other
+    CPUs 'int8' (on the AVX2 EPYC the paper preset's gate tick took 121 ms against 240 ms in
+    fp32, plans within 0.4 cm / 0.6 cm, same decisions: ``benchmarks/policy_latency.py``,
+    2026-12-23); 'fp32' elsewhere (CUDA without bf16; PyTorch's int8 layers are CPU-only)."""
+    if native_bf16(device):
+        return 'bf16'
+    return 'int8' if torch.device(device).type == 'cpu' else 'fp32'
+
+
+def quantize_linear_int8(module: torch.nn.Module, skip: tuple[torch.nn.Module, ...] = ()) -> None:
+    """Replace every ``nn.Linear`` under ``module`` (outside ``skip``) in place by PyTorch's
+    dynamically quantised int8 linear layer (weights int8 per tensor, activations quantised per
+    call; fbgemm / oneDNN kernels, CPU only). Convolutions, normalisation and attention's own
+    matrix products stay fp32."""
+    from torch.ao.nn.quantized.dynamic import Linear as DynamicInt8Linear
+
+    skipped = {id(m) for s in skip for m in s.modules()}
+    for parent in list(module.modules()):
+        if id(parent) in skipped:
+            continue
+        for name, child in list(parent.named_children()):
+            if type(child) is torch.nn.Linear and id(child) not in skipped:
+                q = DynamicInt8Linear.from_float(_with_qconfig(child))
+                setattr(parent, name, q)
+
+
+def _with_qconfig(linear: torch.nn.Linear) -> torch.nn.Linear:
+    import warnings
+
+    from torch.ao.quantization import default_dynamic_qconfig
+
+    with warnings.catch_warnings():  # torch.ao's deprecation notice (kept working in 2.14)
+        warnings.simplefilter('ignore')
+        linear.qconfig = default_dynamic_qconfig
+    return linear
 
 
 def prepare_model(model, precision: str, channels_last: bool = False):
     """Cast ``model`` in place for ``precision``: 'bf16' casts the weights to bfloat16 (the
-    normaliser's buffers stay float32); ``channels_last`` puts the depth encoder's weights in
+    normaliser's buffers stay float32); 'int8' quantises the linear layers of everything but
+    the RGB encoder to int8 (``quantize_linear_int8``; the depth encoder's ConvNeXt MLPs and
+    the transformer heads; CPU only); ``channels_last`` puts the depth encoder's weights in
     channels-last layout. Returns the model."""
     if precision == 'bf16':
         model.to(torch.bfloat16)
         model.normaliser.float()
+    elif precision == 'int8':
+        device = next(model.parameters()).device
+        if device.type != 'cpu':
+            raise ValueError(f"precision 'int8' runs on the CPU only, the model is on {device}")
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')  # torch.ao's deprecation notices
+            quantize_linear_int8(model, skip=(model.input_encoder.rgb_encoder,))
     if channels_last:
         model.input_encoder.depth_encoder.to(memory_format=torch.channels_last)
     return model

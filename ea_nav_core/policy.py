@@ -92,7 +92,7 @@ from .model.preprocess import preprocess_depth, preprocess_rgb
 
 __all__ = ['Policy', 'Plan', 'CheckpointError', 'stop_turn_side', 'resolve_correction_threshold']
 
-PRECISIONS = ('fp32', 'bf16')
+PRECISIONS = ('fp32', 'bf16', 'int8')  # int8: dynamic int8 linear layers, CPU only
 CORRECTION_MODES = ('full', 'stop_only')  # step(correction_mode=...): see the module docstring
 DEFAULT_CORRECTION_THRESHOLD = 0.5  # tau when neither the caller nor the checkpoint sets one
 CORRECTION_THRESHOLD_KEY = 'correction_threshold'  # checkpoint metadata key of calibrated tau
@@ -291,8 +291,10 @@ class Policy:
         """``cache_frames=False`` re-encodes all k frames every tick (reference / benchmark).
 
         ``precision='bf16'`` casts the model's weights to bfloat16 in place (normalisation and
-        kinematics stay float32); None: 'fp32', or for ``inference='fast'`` 'bf16' where the
-        device multiplies bf16 natively and 'fp32' elsewhere (``inference.fast_precision``).
+        kinematics stay float32), ``'int8'`` quantises its linear layers but the RGB
+        encoder's (CPU only; ``inference.prepare_model``); None: 'fp32', or for
+        ``inference='fast'`` the device's choice (``inference.fast_precision``: bf16 where
+        native, int8 on other CPUs, else fp32).
         ``inference``: 'reference' or 'fast' (module docstring, ``ea_nav_core.inference``; the
         fast path also casts the model in place). ``prefetch_interval_s`` and
         ``max_rgb_lag_s`` (None: half of ``frame_interval_s``) tune the fast path's off-tick

@@ -73,7 +73,9 @@ def ready_line(settings, rgb_topic: str, policy=None) -> str:
     )
     # the node also runs with other policy objects, which may have no inference attribute
     if getattr(policy, 'inference', 'reference') == 'fast':
-        line += f', inference fast with {policy.precision} weights'
-        if policy.precision != 'bf16':
+        p = policy.precision
+        what = 'int8 linear layers' if p == 'int8' else f'{p} weights'
+        line += f', inference fast with {what}'
+        if p != 'bf16':
             line += ' (this device has no native bf16)'
     return line

@@ -66,15 +66,31 @@ def reduced_paper():
     )
 
 
+def int8_layers(model) -> int:
+    from torch.ao.nn.quantized.dynamic import Linear as DynamicInt8Linear
+
+    return sum(isinstance(m, DynamicInt8Linear) for m in model.modules())
+
+
+@pytest.mark.parametrize('precision', ['bf16', 'int8'])
 @pytest.mark.parametrize(
     ('risk_threshold', 'verify'),
     [(-1e9, None), (1e9, None), (1e9, -1e9)],
     ids=['safe', 'gate', 'gate-verified'],  # verified: the batched bin check runs in bf16 too
 )
-def test_fast_path_stays_within_its_bounds_of_fp32(reduced_paper, risk_threshold, verify):
+def test_fast_path_stays_within_its_bounds_of_fp32(
+    reduced_paper, risk_threshold, verify, precision
+):
     a, b = twin(reduced_paper)
-    ref, fast = Policy(a), Policy(b, inference='fast', precision='bf16')
-    assert fast.precision == 'bf16' and fast.model.compute_dtype == torch.bfloat16
+    ref, fast = Policy(a), Policy(b, inference='fast', precision=precision)
+    assert fast.precision == precision
+    if precision == 'bf16':
+        assert fast.model.compute_dtype == torch.bfloat16
+    else:  # every linear layer but the RGB encoder's is int8; the rest stays fp32
+        assert fast.model.compute_dtype == torch.float32
+        assert int8_layers(fast.model) > 0
+        assert int8_layers(fast.model.input_encoder.rgb_encoder) == 0
+        assert int8_layers(fast.model.input_encoder.depth_encoder) > 0
     worst_wp = worst_dist = 0.0
     for i, (rgb, depth) in enumerate(frames(6, 64)):
         kw = {'risk_threshold': risk_threshold, 'correction_min_clearance_m': verify}
@@ -92,7 +108,16 @@ def test_fast_path_stays_within_its_bounds_of_fp32(reduced_paper, risk_threshold
     fast.close()
     assert worst_wp < FAST_WAYPOINT_TOL_M
     assert worst_dist < FAST_DISTANCE_TOL_M
-    assert worst_wp > 0.0  # bf16 really ran: the paths are not the same computation
+    assert worst_wp > 0.0  # bf16 / int8 really ran: the paths are not the same computation
+
+
+def test_int8_is_refused_off_the_cpu_and_named():
+    model = EANav(EANavConfig.preset('tiny'))
+    model.to('meta')
+    with pytest.raises(ValueError, match="precision 'int8' runs on the CPU only"):
+        Policy(model, device='meta', precision='int8')
+    with pytest.raises(ValueError, match='precision must be one of'):
+        Policy(EANav(EANavConfig.preset('tiny')), precision='fp16')
 
 
 def _encoder_threads(model):
@@ -178,10 +203,11 @@ def test_fast_path_without_submitted_frames_is_the_bf16_reference():
 
 @pytest.mark.parametrize(
     ('avx512_bf16', 'amx', 'want'),
-    [(False, False, 'fp32'), (True, False, 'bf16'), (False, True, 'bf16')],
+    [(False, False, 'int8'), (True, False, 'bf16'), (False, True, 'bf16')],
 )
 def test_fast_path_uses_bf16_only_where_the_cpu_multiplies_it(monkeypatch, avx512_bf16, amx, want):
-    # without AVX-512-BF16 / AMX, torch emulates bf16: 17x the yardstick on an AVX2 EPYC
+    # without AVX-512-BF16 / AMX, torch emulates bf16: 17x the yardstick on an AVX2 EPYC, where
+    # int8 linear layers halved the fp32 tick
     monkeypatch.setattr(torch.cpu, '_is_avx512_bf16_supported', lambda: avx512_bf16)
     monkeypatch.setattr(torch.cpu, '_is_amx_tile_supported', lambda: amx)
     assert native_bf16('cpu') is (want == 'bf16')
@@ -189,7 +215,12 @@ def test_fast_path_uses_bf16_only_where_the_cpu_multiplies_it(monkeypatch, avx51
     assert fast.precision == want
     dtype = torch.bfloat16 if want == 'bf16' else torch.float32
     assert fast.model.compute_dtype == dtype
+    assert (int8_layers(fast.model) > 0) is (want == 'int8')
     fast.close()
+    # CUDA without bf16 falls back to fp32 (PyTorch's int8 layers run on the CPU only)
+    monkeypatch.setattr(torch.cuda, 'is_available', lambda: True)
+    monkeypatch.setattr(torch.cuda, 'is_bf16_supported', lambda: False)
+    assert fast_precision('cuda') == 'fp32'
     # an explicit precision wins over the detection
     assert Policy(EANav(EANavConfig.preset('tiny')), precision='fp32').precision == 'fp32'
 
@@ -244,8 +275,10 @@ def test_inference_parameter_selects_the_path_the_node_loads(tmp_path):
     assert policy.inference == 'fast' and policy.precision == fast_precision('cpu')
     assert policy.device.type == 'cpu'
     line = ready_line(settings, 'camera/color/image_raw', policy)
-    assert f'inference fast with {policy.precision} weights' in line
-    assert ('no native bf16' in line) is (policy.precision == 'fp32')
+    what = 'int8 linear layers' if policy.precision == 'int8' else f'{policy.precision} weights'
+    assert f'inference fast with {what}' in line
+    assert ('no native bf16' in line) is (policy.precision != 'bf16')
+    assert ('int8 linear layers' in line) is (policy.precision == 'int8')
     assert 'inference' not in ready_line(settings, 'camera/color/image_raw')
     policy.close()
 
