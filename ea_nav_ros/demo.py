@@ -7,7 +7,8 @@ For each body (the robot's footprint scaled by ``--small`` and ``--large``; heig
 limits and camera unchanged) one ROS 2 context holds three nodes on one executor, talking over
 DDS exactly as on a robot: ``ea_nav_sim_bridge`` (the world, in lockstep: sim time waits for
 each control tick's cmd_vel, so a slow CPU slows the episode instead of changing it), ``ea_nav``
-(the navigation node on the shipped checkpoint, ``use_sim_time``) and a monitor that records
+(the navigation node on the shipped checkpoint, ``use_sim_time``, its tick watchdog on sim
+time because lockstep holds sim time while a tick runs) and a monitor that records
 every topic and reads ``/ea_nav/plan``, ``/ea_nav/markers`` and the bridge's ``~/status``.
 
 One seed (``--seed``, default 0) writes under OUT: ``routes.png`` (top-down: obstacles, both
@@ -336,8 +337,19 @@ def run_body(
         bridge = session.add(SimBridge(context=session.context, parameter_overrides=bridge_params))
         monitor = _Monitor(session.context, bridge)
         session.add(monitor.node)
+        # The watchdog on sim time: in lockstep sim time waits for each tick's command, so a
+        # tick slowed by a loaded machine is not a stall of the robot. On wall time the
+        # watchdog's zero command answered the bridge's wait in place of the tick's own (1-2
+        # times an episode under load), which made the demo depend on the machine's load.
+        # A node that stops ticking still trips it: the bridge goes on after
+        # lockstep_timeout_s and sim time passes the tick deadline.
         nav = session.add(
-            EANavNode(context=session.context, parameter_overrides=nav_params, policy=policy)
+            EANavNode(
+                context=session.context,
+                parameter_overrides=nav_params,
+                policy=policy,
+                watchdog_clock='node',
+            )
         )
         session.spin()
         _wait_for_episode_end(bridge.rig, wall_start, max_sim_s, max_wall_s)
