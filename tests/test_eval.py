@@ -402,3 +402,18 @@ def test_cli_correction_threshold_flag_defaults_to_the_checkpoint():
 def test_cli_rejects_an_unknown_experiment(capsys):
     assert cli_main(['eval', '--experiments', 'nonsense']) == 2
     assert 'nonsense' in capsys.readouterr().err
+
+
+def test_train_data_without_episodes_is_named(tmp_path):
+    from ea_nav_core.evaluate.run import training_world_seeds
+
+    (tmp_path / 'dagger_8').mkdir()
+    (tmp_path / 'dagger_8' / 'model.safetensors').write_bytes(b'')
+    with pytest.raises(ValueError, match=r'train_data: .*dagger_8 holds no episode_\*\.npz'):
+        training_world_seeds([str(tmp_path / 'dagger_8')])
+    with pytest.raises(ValueError, match='does not exist'):
+        training_world_seeds([str(tmp_path / 'nope')])
+    from ea_nav_core.sim.episodes import write_npz_atomic
+
+    write_npz_atomic(tmp_path / 'episode_00000.npz', {'world_seed': np.int64(42)})
+    assert training_world_seeds([str(tmp_path)]) == {42}

@@ -28,10 +28,21 @@ def _log(msg: str) -> None:
 
 
 def training_world_seeds(dirs: list[str]) -> set[int]:
-    """World seeds of every episode in the training directories (read from the files)."""
+    """World seeds of every episode in the training directories (read from the files).
+
+    A directory with no ``episode_*.npz`` is an error, not an empty set: a wrong path (a
+    training output folder instead of its ``data/<round>`` episodes) would otherwise exclude
+    nothing without a word."""
     seeds: set[int] = set()
     for d in dirs:
-        for path in sorted(Path(d).glob('episode_*.npz')):
+        paths = sorted(Path(d).glob('episode_*.npz'))
+        if not paths:
+            what = 'does not exist' if not Path(d).exists() else 'holds no episode_*.npz files'
+            raise ValueError(
+                f'train_data: {d} {what}; pass the episode folders the model was trained on '
+                '(an ea-nav rebuild keeps them under OUT/data/, e.g. OUT/data/expert)'
+            )
+        for path in paths:
             with np.load(path, allow_pickle=False) as f:
                 seeds.add(int(f['world_seed']))
     return seeds

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# Rebuilds the shipped checkpoint (ea_nav_core/checkpoints/ea_nav_tiny.safetensors, "r8") from
+# nothing: the five `ea-nav rebuild` runs it was made by, each starting from the one before
+# (model card, "The shipped checkpoint"), then its held-out evaluation.
+#
+#   bash scripts/rebuild_shipped.sh [OUT]        # OUT defaults to runs/shipped
+#
+# Every step resumes: run it again after an interruption and it goes on from what is on disk.
+# Wall time on two CPU cores: about 5-6 hours in all (r4 about 90 min, each later round
+# 45-110 min, the evaluation about 60 min). Seeded throughout, but not bit-identical with the
+# shipped file: rounds 5-8 drove through the depth guard as it was on their day
+# (the model card says which), and float sums differ between CPUs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+OUT=${1:-runs/shipped}
+export OMP_WAIT_POLICY=PASSIVE
+ea() { .venv/bin/ea-nav "$@"; }
+common=(--workers 2 --label-stride 4 --dagger-lr-max 5e-4 --dagger-guard --dagger-correction)
+
+# r4: expert data, stage 1, DAgger rounds 1-4, stage 2, calibration (shipped 2026-12-15 to 12-23)
+ea rebuild --out-dir "$OUT/r4" --workers 1 --dagger-rounds 4 --dagger-episodes 250 \
+  --dagger-kinds indoor indoor gap overhang curb hard gap overhang \
+  --stage2-steps 3000 --label-stride 4
+
+# r5g: round 5 from r4, driving through the depth guard and the correction gate
+ea rebuild --out-dir "$OUT/r5g" "${common[@]}" \
+  --init-checkpoint "$OUT/r4/model.safetensors" --first-round 5 \
+  --dagger-rounds 5 --dagger-episodes 300 --dagger-steps 2000 --stage2-steps 3000 \
+  --dagger-kinds indoor indoor gap gap overhang overhang curb hard \
+  --dagger-robots scaled_robot scaled_robot scaled_robot turtlebot4 turtlebot4 go2 go2 go2 \
+  turtlebot3_burger
+
+# r6: round 6 from r5g's round-5 behaviour-cloning checkpoint, round 5's data kept
+ea rebuild --out-dir "$OUT/r6" "${common[@]}" \
+  --init-checkpoint "$OUT/r5g/dagger_5/model.safetensors" --first-round 6 \
+  --dagger-rounds 6 --dagger-episodes 300 --dagger-steps 2000 --stage2-steps 3000 \
+  --dagger-kinds indoor indoor gap gap overhang overhang curb hard \
+  --dagger-robots scaled_robot scaled_robot scaled_robot turtlebot4 turtlebot4 go2 go2 go2 \
+  turtlebot3_burger \
+  --extra-data "$OUT/r5g/data/dagger_5"
+
+# r7: round 7 from r6, more small bodies (r5g's and r6's round data were not kept then)
+ea rebuild --out-dir "$OUT/r7" "${common[@]}" \
+  --init-checkpoint "$OUT/r6/model.safetensors" --first-round 7 \
+  --dagger-rounds 7 --dagger-episodes 240 --dagger-steps 2000 --stage2-steps 2000 \
+  --dagger-kinds indoor indoor gap gap overhang overhang curb curb hard \
+  --dagger-robots turtlebot4 turtlebot4 go2 go2 scaled_robot scaled_robot turtlebot3_burger
+
+# r8 (shipped): round 8 from r7, gap worlds and large bodies, rounds 7 and 8 together
+ea rebuild --out-dir "$OUT/r8" "${common[@]}" \
+  --init-checkpoint "$OUT/r7/model.safetensors" --first-round 8 \
+  --dagger-rounds 8 --dagger-episodes 200 --dagger-steps 1500 --stage2-steps 1500 \
+  --dagger-kinds gap gap gap overhang curb indoor hard \
+  --dagger-robots scaled_robot scaled_robot scaled_robot turtlebot4 go2 turtlebot3_burger \
+  --extra-data "$OUT/r7/data/dagger_7"
+
+# held-out evaluation as in reports/ (Tables 2-5)
+if [ ! -f "$OUT/eval/summary.json" ]; then
+  ea eval --out "$OUT/eval" --checkpoint "$OUT/r8/model.safetensors" \
+    --train-data "$OUT/r7/data/expert" "$OUT/r7/data/dagger_7" "$OUT/r8/data/dagger_8" \
+    --robot turtlebot4 go2 --episodes 40 --embodiment-episodes 40 --workers 2 --threads 1 \
+    --experiments navigation embodiment perception correction \
+    --nav-methods ours_corr ours_noguard ours_stoponly ours_nocorr reactive expert \
+    --embodiment-methods ours_corr ours_noguard expert
+fi
+echo "rebuilt: $OUT/r8/model.safetensors; evaluation: $OUT/eval"
+ea compare "$OUT/eval" reports --out "$OUT/eval/vs_shipped_reports.md" > /dev/null
+echo "paired with the shipped figures: $OUT/eval/vs_shipped_reports.md"
