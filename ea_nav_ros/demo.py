@@ -75,6 +75,7 @@ __all__ = ['BodyRun', 'main', 'parse_seeds', 'plot_routes', 'run_body', 'seed_to
 # long. The evaluation's own limit (``closed_loop.step_limit``: 2x the straight-line time at
 # top speed + 10 s, 47 s here) is stricter, and it is what the tables count.
 DEFAULT_MAX_SIM_S = 120.0
+DEMO_LOCKSTEP_TIMEOUT_S = 10.0  # s of wall time the world waits for a tick's cmd_vel
 
 # topic -> (owning node, QoS) of what the monitor records, under topics.bag_name
 _RECORDED = {
@@ -321,6 +322,9 @@ def run_body(
         Parameter('image_width', value=int(image_size)),
         Parameter('image_height', value=int(image_size)),
         Parameter('lockstep', value=True),
+        # a tick slowed by a loaded machine (over 1 s wall, seen 10 times in a 20-episode
+        # sweep beside an evaluation) must not let the world go on with the old command
+        Parameter('lockstep_timeout_s', value=DEMO_LOCKSTEP_TIMEOUT_S),
         Parameter('wait_for_controller', value=True),
         Parameter('real_time_factor', value=float(real_time_factor)),
     ]
