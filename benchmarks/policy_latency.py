@@ -170,7 +170,7 @@ def main() -> None:
     print(
         f'device: {name}; torch {torch.__version__}; batch 1; native bf16: '
         f'{"yes" if native_bf16(device) else "no"} (the fast path runs '
-        f'{fast_precision(device)} weights here)'
+        f'{fast_precision(device)} weights here for the paper preset)'
     )
     global YARD
     YARD = Yardstick(device)

@@ -35,8 +35,8 @@ ea_nav:
     use_correction: true
     # Torch device: cpu, or cuda where available.
     device: cpu
-    # Policy inference path: reference (fp32) or fast (bf16 where native, else int8 on CPU;
-    # RGB off the tick).
+    # Policy inference path: reference (fp32) or fast (bf16 where native, else int8 on CPU
+    # for the paper preset; RGB off the tick).
     inference: reference
     # An input (RGB, depth, odometry) older than this [s] stops the robot.
     sensor_timeout: 0.4

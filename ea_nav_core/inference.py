@@ -86,42 +86,41 @@ def native_bf16(device: str | torch.device = 'cpu') -> bool:
     return any(bool(getattr(torch.cpu, name, lambda: False)()) for name in checks)
 
 
-def fast_precision(device: str | torch.device = 'cpu') -> str:
-    """The fast path's weight precision on ``device``: 'bf16' where it is native; on other
-    CPUs 'int8' (on the AVX2 EPYC the paper preset's gate tick took 121 ms against 240 ms in
-    fp32, plans within 0.4 cm / 0.6 cm, same decisions: ``benchmarks/policy_latency.py``,
-    2026-12-23); 'fp32' elsewhere (CUDA without bf16; PyTorch's int8 layers are CPU-only)."""
+def fast_precision(device: str | torch.device = 'cpu', cfg=None) -> str:
+    """The fast path's weight precision on ``device`` for a model of config ``cfg``: 'bf16'
+    where it is native; on other CPUs 'int8' for the paper's ConvNeXt-T depth encoder (on the
+    AVX2 EPYC the paper preset's gate tick took 121 ms against 240 ms in fp32, plans within
+    0.4 cm / 0.6 cm, same decisions: ``benchmarks/policy_latency.py``, 2026-12-23); 'fp32'
+    elsewhere: CUDA without bf16 (PyTorch's int8 layers are CPU-only) and the small conv
+    encoders of the tiny preset (the shipped tiny model was no faster in int8, 25.3 against
+    23.6 ms a step, and its distances moved by up to 6 cm). ``cfg`` None: as for ConvNeXt-T."""
     if native_bf16(device):
         return 'bf16'
-    return 'int8' if torch.device(device).type == 'cpu' else 'fp32'
+    convnext = cfg is None or getattr(cfg, 'depth_encoder', None) == 'convnext_tiny'
+    return 'int8' if torch.device(device).type == 'cpu' and convnext else 'fp32'
 
 
 def quantize_linear_int8(module: torch.nn.Module, skip: tuple[torch.nn.Module, ...] = ()) -> None:
     """Replace every ``nn.Linear`` under ``module`` (outside ``skip``) in place by PyTorch's
     dynamically quantised int8 linear layer (weights int8 per tensor, activations quantised per
     call; fbgemm / oneDNN kernels, CPU only). Convolutions, normalisation and attention's own
-    matrix products stay fp32."""
-    from torch.ao.nn.quantized.dynamic import Linear as DynamicInt8Linear
-
-    skipped = {id(m) for s in skip for m in s.modules()}
-    for parent in list(module.modules()):
-        if id(parent) in skipped:
-            continue
-        for name, child in list(parent.named_children()):
-            if type(child) is torch.nn.Linear and id(child) not in skipped:
-                q = DynamicInt8Linear.from_float(_with_qconfig(child))
-                setattr(parent, name, q)
-
-
-def _with_qconfig(linear: torch.nn.Linear) -> torch.nn.Linear:
+    matrix products stay fp32. PyTorch marks ``torch.ao`` quantisation deprecated (it works in
+    the pinned 2.14.1); its warnings are silenced here."""
     import warnings
 
+    from torch.ao.nn.quantized.dynamic import Linear as DynamicInt8Linear
     from torch.ao.quantization import default_dynamic_qconfig
 
-    with warnings.catch_warnings():  # torch.ao's deprecation notice (kept working in 2.14)
+    skipped = {id(m) for s in skip for m in s.modules()}
+    with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        linear.qconfig = default_dynamic_qconfig
-    return linear
+        for parent in list(module.modules()):
+            if id(parent) in skipped:
+                continue
+            for name, child in list(parent.named_children()):
+                if type(child) is torch.nn.Linear and id(child) not in skipped:
+                    child.qconfig = default_dynamic_qconfig
+                    setattr(parent, name, DynamicInt8Linear.from_float(child))
 
 
 def prepare_model(model, precision: str, channels_last: bool = False):
@@ -137,11 +136,7 @@ def prepare_model(model, precision: str, channels_last: bool = False):
         device = next(model.parameters()).device
         if device.type != 'cpu':
             raise ValueError(f"precision 'int8' runs on the CPU only, the model is on {device}")
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore')  # torch.ao's deprecation notices
-            quantize_linear_int8(model, skip=(model.input_encoder.rgb_encoder,))
+        quantize_linear_int8(model, skip=(model.input_encoder.rgb_encoder,))
     if channels_last:
         model.input_encoder.depth_encoder.to(memory_format=torch.channels_last)
     return model

@@ -294,7 +294,7 @@ class Policy:
         kinematics stay float32), ``'int8'`` quantises its linear layers but the RGB
         encoder's (CPU only; ``inference.prepare_model``); None: 'fp32', or for
         ``inference='fast'`` the device's choice (``inference.fast_precision``: bf16 where
-        native, int8 on other CPUs, else fp32).
+        native, int8 on other CPUs for the paper's ConvNeXt-T depth encoder, else fp32).
         ``inference``: 'reference' or 'fast' (module docstring, ``ea_nav_core.inference``; the
         fast path also casts the model in place). ``prefetch_interval_s`` and
         ``max_rgb_lag_s`` (None: half of ``frame_interval_s``) tune the fast path's off-tick
@@ -307,7 +307,7 @@ class Policy:
         if inference not in INFERENCE_MODES:
             raise ValueError(f'inference must be one of {INFERENCE_MODES}, got {inference!r}')
         if precision is None:
-            precision = fast_precision(device) if inference == 'fast' else 'fp32'
+            precision = fast_precision(device, model.cfg) if inference == 'fast' else 'fp32'
         if precision not in PRECISIONS:
             raise ValueError(f'precision must be one of {PRECISIONS}, got {precision!r}')
         fast = inference == 'fast'

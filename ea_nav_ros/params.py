@@ -189,8 +189,8 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
             'reference',
             _plain(
                 'Policy inference path: reference (fp32) or fast (bf16 weights where the '
-                'device multiplies bf16 natively, else int8 linear layers on a CPU, fp32 '
-                'on other devices; RGB frames encoded off the control tick; '
+                'device multiplies bf16 natively, else int8 linear layers on a CPU for the '
+                'paper preset, fp32 otherwise; RGB frames encoded off the control tick; '
                 'ea_nav_core.inference).',
                 _STRING,
                 read_only=True,

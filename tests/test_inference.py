@@ -205,13 +205,18 @@ def test_fast_path_without_submitted_frames_is_the_bf16_reference():
     ('avx512_bf16', 'amx', 'want'),
     [(False, False, 'int8'), (True, False, 'bf16'), (False, True, 'bf16')],
 )
-def test_fast_path_uses_bf16_only_where_the_cpu_multiplies_it(monkeypatch, avx512_bf16, amx, want):
+def test_fast_path_uses_bf16_only_where_the_cpu_multiplies_it(
+    monkeypatch, reduced_paper, avx512_bf16, amx, want
+):
     # without AVX-512-BF16 / AMX, torch emulates bf16: 17x the yardstick on an AVX2 EPYC, where
-    # int8 linear layers halved the fp32 tick
+    # int8 linear layers halved the fp32 tick of the paper preset (ConvNeXt-T depth encoder)
     monkeypatch.setattr(torch.cpu, '_is_avx512_bf16_supported', lambda: avx512_bf16)
     monkeypatch.setattr(torch.cpu, '_is_amx_tile_supported', lambda: amx)
     assert native_bf16('cpu') is (want == 'bf16')
-    fast = Policy(EANav(EANavConfig.preset('tiny')), inference='fast')
+    tiny = Policy(EANav(EANavConfig.preset('tiny')), inference='fast')
+    assert tiny.precision == ('bf16' if want == 'bf16' else 'fp32')  # int8: no gain on tiny
+    tiny.close()
+    fast = Policy(EANav(reduced_paper), inference='fast')
     assert fast.precision == want
     dtype = torch.bfloat16 if want == 'bf16' else torch.float32
     assert fast.model.compute_dtype == dtype
@@ -272,7 +277,8 @@ def test_inference_parameter_selects_the_path_the_node_loads(tmp_path):
     save_checkpoint(EANav(EANavConfig.preset('tiny')), path, {'trained': 'false'})
     settings = settings_from_values(_node_values(checkpoint=str(path), inference='fast'))
     policy, _ = load_policy(settings)
-    assert policy.inference == 'fast' and policy.precision == fast_precision('cpu')
+    assert policy.inference == 'fast'
+    assert policy.precision == fast_precision('cpu', policy.cfg)
     assert policy.device.type == 'cpu'
     line = ready_line(settings, 'camera/color/image_raw', policy)
     what = 'int8 linear layers' if policy.precision == 'int8' else f'{policy.precision} weights'
