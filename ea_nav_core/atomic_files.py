@@ -14,7 +14,9 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ['atomic_path', 'write_text_atomic']
+import numpy as np
+
+__all__ = ['atomic_path', 'write_npz_atomic', 'write_text_atomic']
 
 
 @contextlib.contextmanager
@@ -40,3 +42,10 @@ def write_text_atomic(path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary sibling and a rename."""
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def write_npz_atomic(path, data: dict) -> None:
+    """``np.savez_compressed`` of ``data`` (name -> array; no pickles) to ``path`` through a
+    temporary sibling and a rename."""
+    with atomic_path(path) as tmp, open(tmp, 'wb') as f:
+        np.savez_compressed(f, **data)

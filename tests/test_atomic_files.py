@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ea_nav_core.atomic_files import atomic_path, write_text_atomic
+from ea_nav_core.atomic_files import atomic_path, write_npz_atomic, write_text_atomic
 from ea_nav_core.model import EANav, EANavConfig
 from ea_nav_core.model.checkpoint import load_checkpoint, save_checkpoint
-from ea_nav_core.sim.episodes import write_npz_atomic
 
 
 def test_failed_write_keeps_the_previous_file_and_removes_the_temporary(tmp_path):

@@ -413,7 +413,7 @@ def test_train_data_without_episodes_is_named(tmp_path):
         training_world_seeds([str(tmp_path / 'dagger_8')])
     with pytest.raises(ValueError, match='does not exist'):
         training_world_seeds([str(tmp_path / 'nope')])
-    from ea_nav_core.sim.episodes import write_npz_atomic
+    from ea_nav_core.atomic_files import write_npz_atomic
 
     write_npz_atomic(tmp_path / 'episode_00000.npz', {'world_seed': np.int64(42)})
     assert training_world_seeds([str(tmp_path)]) == {42}

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ea_nav_core.atomic_files import atomic_path
+from ea_nav_core.atomic_files import write_npz_atomic
 
 __all__ = ['LabelledTrajectory', 'RiskLabels']
 
@@ -88,18 +88,19 @@ class RiskLabels:
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(path) as tmp, open(tmp, 'wb') as f:
-            np.savez_compressed(
-                f,
-                rec=self.rec,
-                step=self.step,
-                is_gt=self.is_gt,
-                waypoints=self.waypoints,
-                distances=self.distances,
-                feasible=self.feasible,
-                sources=np.array(self.sources, dtype=np.str_),
-                info=np.array(json.dumps(self.info, sort_keys=True)),
-            )
+        write_npz_atomic(
+            path,
+            {
+                'rec': self.rec,
+                'step': self.step,
+                'is_gt': self.is_gt,
+                'waypoints': self.waypoints,
+                'distances': self.distances,
+                'feasible': self.feasible,
+                'sources': np.array(self.sources, dtype=np.str_),
+                'info': np.array(json.dumps(self.info, sort_keys=True)),
+            },
+        )
 
     @classmethod
     def load(cls, path: str | Path, expected_sources: list[str] | None = None) -> RiskLabels:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ea_nav_core.atomic_files import atomic_path
+from ea_nav_core.atomic_files import write_npz_atomic
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.sim.body import OdometryDrift
 from ea_nav_core.sim.camera import CameraConfig, intrinsics_matrix
@@ -51,7 +51,6 @@ __all__ = [
     'spec_world',
     'rollout_expert',
     'episode_metadata',
-    'write_npz_atomic',
     'generate_episodes',
     'main',
 ]
@@ -186,12 +185,6 @@ def episode_metadata(world, spec, camera: CameraConfig, frame_dt_s: float) -> di
         'category': np.str_(body.name),
         'obstacles': world.obstacle_array(),
     }
-
-
-def write_npz_atomic(path: Path, data: dict) -> None:
-    """``np.savez_compressed`` to a temporary name, then rename: never a half-written file."""
-    with atomic_path(path) as tmp, open(tmp, 'wb') as f:
-        np.savez_compressed(f, **data)
 
 
 def _write_episode(args) -> tuple[str, bool, bool]:

@@ -132,7 +132,7 @@ def dagger_episode(
 
 def _write(job) -> tuple[bool, bool, int]:
     path, spec, beta, image_size, seed, guard, use_correction = job
-    from ea_nav_core.sim.episodes import write_npz_atomic
+    from ea_nav_core.atomic_files import write_npz_atomic
 
     data = dagger_episode(_STATE['policy'], spec, beta, image_size, seed, guard, use_correction)
     write_npz_atomic(path, data)
