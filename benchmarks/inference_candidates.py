@@ -32,7 +32,7 @@ import time
 import numpy as np
 import torch
 
-from ea_nav_core.inference import native_bf16
+from ea_nav_core.inference import native_bf16, prepare_model
 from ea_nav_core.model import EANav, EANavConfig
 
 
@@ -123,9 +123,7 @@ def main() -> None:
         bf_cl = bf16_copy(model, channels_last=True)
         cl = copy.deepcopy(model)
         cl.input_encoder.depth_encoder.to(memory_format=torch.channels_last)
-        q8 = torch.ao.quantization.quantize_dynamic(
-            copy.deepcopy(model), {torch.nn.Linear}, dtype=torch.qint8
-        )
+        q8 = prepare_model(copy.deepcopy(model), 'int8')  # what the fast path ships
         q8_cl = copy.deepcopy(q8)
         q8_cl.input_encoder.depth_encoder.to(memory_format=torch.channels_last)
         cands = {

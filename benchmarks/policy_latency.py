@@ -170,7 +170,8 @@ def main() -> None:
     print(
         f'device: {name}; torch {torch.__version__}; batch 1; native bf16: '
         f'{"yes" if native_bf16(device) else "no"} (the fast path runs '
-        f'{fast_precision(device)} weights here for the paper preset)'
+        f'{fast_precision(device, EANavConfig.preset("paper"))} weights here for the paper '
+        'preset)'
     )
     global YARD
     YARD = Yardstick(device)
@@ -242,7 +243,7 @@ def preset_rows(preset: str, ticks: int, device) -> list[tuple]:
         # the fast path at the precisions it did not pick, for comparison in the same run
         others = ('fp32', 'int8') if device.type == 'cpu' else ('fp32',)
         for precision in others:
-            if precision != fast_precision(device):
+            if precision != fast_precision(device, cfg):
                 rows += fast_rows(model, cfg, frames, ref_plans, device, precision=precision)
     return rows
 
