@@ -9,7 +9,8 @@ the correction gate (input encoder transformer, action head, Spatial Perception,
 Correction, the re-check), as fp32, bf16 weights, fp32 weights under bf16 autocast,
 channels-last convolutions, int8 dynamic quantisation of every ``nn.Linear`` (heads, and the
 depth encoder, whose ConvNeXt blocks do most of their work in ``nn.Linear`` MLPs), ONNX
-Runtime for the depth encoder (``--onnx``, needs ``onnxruntime`` and ``onnx``, not in the
+Runtime for the depth encoder and the heads, fp32 and with its own dynamic int8
+quantisation (``--onnx``, needs ``onnxruntime``, ``onnx`` and ``onnxscript``, not in the
 requirements) and ``torch.compile`` of the bf16 heads (``--compile``, warm-up time printed).
 Candidates and the yardstick (one fp32 forward of timm ``vit_small_patch16_dinov3`` at 224)
 run interleaved, round by round, so that load from other processes hits all of them alike;
@@ -60,12 +61,17 @@ def autocast(fn):
     return run
 
 
-def onnx_depth(model, depth, threads):
-    """(run, export seconds) of the depth encoder under ONNX Runtime, or None without it."""
+def onnx_candidates(model, depth, head_inputs, threads):
+    """({label: run}, export seconds) of the depth encoder and the heads with the gate under
+    ONNX Runtime, fp32 and with ONNX Runtime's dynamic int8 quantisation of the matrix
+    multiplies (u8 weights; s8 was slower and further off on the AVX2 EPYC), or None without
+    onnxruntime."""
     try:
+        import onnx
         import onnxruntime as ort
+        from onnxruntime.quantization import QuantType, quantize_dynamic
     except ImportError:
-        print('onnxruntime not importable: ONNX candidate skipped')
+        print('onnxruntime / onnx not importable: ONNX candidates skipped')
         return None
 
     class Depth(torch.nn.Module):
@@ -76,16 +82,36 @@ def onnx_depth(model, depth, threads):
         def forward(self, x):
             return self.model.encode_depth(x)
 
-    path = os.path.join(tempfile.mkdtemp(), 'depth.onnx')
+    class Heads(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.model = model
+
+        def forward(self, feats, tokens, goal, body):
+            return heads(self.model, feats, tokens, goal, body)
+
+    folder = tempfile.mkdtemp()
     t0 = time.perf_counter()
-    torch.onnx.export(Depth().eval(), (depth,), path, dynamo=True)
-    export_s = time.perf_counter() - t0
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = threads
-    session = ort.InferenceSession(path, options, providers=['CPUExecutionProvider'])
-    name = session.get_inputs()[0].name
-    x = depth.numpy()
-    return (lambda: torch.from_numpy(session.run(None, {name: x})[0])), export_s
+    runs = {}
+    for name, net, inputs in (
+        ('depth', Depth(), (depth,)),
+        ('heads+gate', Heads(), head_inputs),
+    ):
+        path = os.path.join(folder, f'{name}.onnx')
+        torch.onnx.export(net.eval(), inputs, path, dynamo=True)
+        graph = onnx.load(path)
+        del graph.graph.value_info[:]  # the exporter's shapes trip the quantiser's re-inference
+        onnx.save(graph, path)
+        quantize_dynamic(path, path + '.int8', weight_type=QuantType.QUInt8)
+        for label, file in (('fp32', path), ('int8 dynamic', path + '.int8')):
+            options = ort.SessionOptions()
+            options.intra_op_num_threads = threads
+            session = ort.InferenceSession(file, options, providers=['CPUExecutionProvider'])
+            feed = {i.name: x.numpy() for i, x in zip(session.get_inputs(), inputs, strict=True)}
+            runs[f'{name} onnxruntime {label}'] = lambda s=session, f=feed: torch.from_numpy(
+                s.run(None, f)[0]
+            )
+    return runs, time.perf_counter() - t0
 
 
 def main() -> None:
@@ -148,10 +174,10 @@ def main() -> None:
             cands = {k: v for k, v in cands.items() if 'bf16' not in k}
             notes.append('bf16 candidates left out: no native bf16 here (--bf16 runs them)')
         if args.onnx:
-            made = onnx_depth(model, depth, args.threads)
+            made = onnx_candidates(model, depth, (feats, tokens, goal, body), args.threads)
             if made is not None:
-                cands['depth onnxruntime fp32'] = made[0]
-                notes.append(f'ONNX export of the depth encoder: {made[1]:.1f} s')
+                cands.update(made[0])
+                notes.append(f'ONNX export and quantisation: {made[1]:.1f} s')
         if args.compile:
             compiled = torch.compile(lambda f, d: heads(bf, f, d, goal, body))
             t0 = time.perf_counter()

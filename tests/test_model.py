@@ -192,6 +192,29 @@ def test_action_queries_never_change_the_context(uni_mask):
         assert not torch.allclose(c1, c2)
 
 
+@pytest.mark.parametrize('masked', [False, True])
+def test_keep_last_gives_the_last_rows_of_the_full_pass_and_their_gradients(masked):
+    from ea_nav_core.model.layers import Transformer
+
+    torch.manual_seed(0)
+    net = Transformer(32, 4, layers=2, mlp_ratio=4.0, dropout=0.0)
+    g = torch.Generator().manual_seed(1)
+    x = torch.randn(2, 11, 32, generator=g, requires_grad=True)
+    mask = torch.rand(11, 11, generator=g) > 0.3 if masked else None
+    if mask is not None:
+        mask |= torch.eye(11, dtype=torch.bool)  # every row may attend to itself
+    full = net(x, mask)[:, -3:]
+    tail = net(x, mask, keep_last=3)
+    assert tail.shape == (2, 3, 32)
+    torch.testing.assert_close(tail, full, atol=1e-5, rtol=1e-5)
+    (grad_full,) = torch.autograd.grad(full.square().sum(), x)
+    (grad_tail,) = torch.autograd.grad(tail.square().sum(), x)
+    torch.testing.assert_close(grad_tail, grad_full, atol=1e-5, rtol=1e-5)
+    assert grad_tail[:, :8].abs().sum() > 0  # the earlier rows are still read
+    with pytest.raises(ValueError, match='keep_last'):
+        net(x, keep_last=12)
+
+
 @pytest.mark.parametrize('sub_grad', [True, False])
 def test_spatial_loss_reaches_the_context_only_with_sub_grad(sub_grad):
     torch.manual_seed(0)

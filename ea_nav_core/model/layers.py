@@ -36,14 +36,21 @@ class Attention(nn.Module):
         self.proj = nn.Linear(width, width)
         self.dropout = dropout
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    def forward(
+        self, x: torch.Tensor, mask: torch.Tensor | None, keep_last: int | None = None
+    ) -> torch.Tensor:
+        """(B, N, C) -> (B, N, C); with ``keep_last`` = n only the last n rows attend (every
+        row is still a key and a value) and (B, n, C) comes back."""
         B, N, C = x.shape
         qkv = self.qkv(x).reshape(B, N, 3, self.heads, C // self.heads).permute(2, 0, 3, 1, 4)
         q, k, v = qkv.unbind(0)  # (B, heads, N, C / heads)
+        if keep_last is not None:
+            q = q[:, :, -keep_last:]
+            mask = None if mask is None else mask[-keep_last:]
         out = F.scaled_dot_product_attention(
             q, k, v, attn_mask=mask, dropout_p=self.dropout if self.training else 0.0
         )
-        return self.proj(out.transpose(1, 2).reshape(B, N, C))
+        return self.proj(out.transpose(1, 2).reshape(B, q.shape[2], C))
 
 
 class TransformerBlock(nn.Module):
@@ -57,13 +64,26 @@ class TransformerBlock(nn.Module):
         self.mlp = MLP(width, int(width * mlp_ratio), width, layers=2)
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
-        x = x + self.drop(self.attn(self.norm1(x), mask))
+    def forward(
+        self, x: torch.Tensor, mask: torch.Tensor | None = None, keep_last: int | None = None
+    ) -> torch.Tensor:
+        """``keep_last`` = n: only the last n rows come out (the others are read, not updated)."""
+        attended = self.attn(self.norm1(x), mask, keep_last)
+        if keep_last is not None:
+            x = x[:, -keep_last:]
+        x = x + self.drop(attended)
         return x + self.drop(self.mlp(self.norm2(x)))
 
 
 class Transformer(nn.Module):
-    """``layers`` blocks and a final LayerNorm. ``mask`` (N, N) bool: True = may attend."""
+    """``layers`` blocks and a final LayerNorm. ``mask`` (N, N) bool: True = may attend.
+
+    ``keep_last`` = n returns only the last n output rows (B, n, d), the same numbers as
+    ``forward(x)[:, -n:]``: the last block then computes queries, the output projection and
+    the MLP for those rows only (keys and values still for all). Spatial Perception and the
+    correction head read only their trajectory / distance rows, so their last block costs
+    about a quarter of a full one.
+    """
 
     def __init__(
         self, width: int, heads: int, layers: int, mlp_ratio: float, dropout: float
@@ -74,9 +94,16 @@ class Transformer(nn.Module):
         )
         self.norm = nn.LayerNorm(width)
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
-        for block in self.blocks:
-            x = block(x, mask)
+    def forward(
+        self, x: torch.Tensor, mask: torch.Tensor | None = None, keep_last: int | None = None
+    ) -> torch.Tensor:
+        if keep_last is not None and not 0 < keep_last <= x.shape[1]:
+            raise ValueError(f'keep_last must be in 1..{x.shape[1]}, got {keep_last}')
+        last = len(self.blocks) - 1
+        for i, block in enumerate(self.blocks):
+            x = block(x, mask, keep_last if i == last else None)
+        if not self.blocks and keep_last is not None:
+            x = x[:, -keep_last:]
         return self.norm(x)
 
 

@@ -39,8 +39,10 @@ class RiskAwareCorrection(nn.Module):
         """context (B, N_c, d), z_dist (B, H, d), normalised traj (B, H, 2) -> logits (B, 19)."""
         H = traj.shape[1]
         tokens = self.traj_encoder(traj) + self.traj_pos
-        z = self.transformer(torch.cat([context, z_dist + self.dist_embed, tokens], dim=1))
-        z_dist_out, z_corr = z[:, -2 * H : -H], z[:, -H:]
+        z = self.transformer(
+            torch.cat([context, z_dist + self.dist_embed, tokens], dim=1), keep_last=2 * H
+        )
+        z_dist_out, z_corr = z[:, :H], z[:, H:]
         summary = self.distance_pool(z_dist_out)  # (B, d)
         pooled = self.token_pool(torch.cat([summary.unsqueeze(1), z_corr], dim=1))  # (B, d)
         return self.head(pooled)

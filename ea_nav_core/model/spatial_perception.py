@@ -34,7 +34,7 @@ class SpatialPerception(nn.Module):
         """Normalised context (B, N_c, d), traj (B, H, 2), m (B, 4) -> (raw (B, H), z_dist)."""
         H = traj.shape[1]
         tokens = self.traj_encoder(traj) + self.traj_pos
-        z_dist = self.transformer(torch.cat([context, tokens], dim=1))[:, -H:]  # (B, H, d)
+        z_dist = self.transformer(torch.cat([context, tokens], dim=1), keep_last=H)  # (B, H, d)
         m = embodiment.unsqueeze(1).expand(-1, H, -1)
         raw = self.head(torch.cat([z_dist, traj, m], dim=-1)).squeeze(-1)
         return raw, z_dist
