@@ -103,9 +103,15 @@ def onnx_candidates(model, depth, head_inputs, threads):
         del graph.graph.value_info[:]  # the exporter's shapes trip the quantiser's re-inference
         onnx.save(graph, path)
         quantize_dynamic(path, path + '.int8', weight_type=QuantType.QUInt8)
-        for label, file in (('fp32', path), ('int8 dynamic', path + '.int8')):
+        quantize_dynamic(
+            path, path + '.mm8', weight_type=QuantType.QUInt8, op_types_to_quantize=['MatMul']
+        )
+        files = (('fp32', path), ('int8 dynamic', path + '.int8'), ('int8 MatMul', path + '.mm8'))
+        for label, file in files:
             options = ort.SessionOptions()
             options.intra_op_num_threads = threads
+            # no busy-waiting worker threads after a run: they would slow the candidates after
+            options.add_session_config_entry('session.intra_op.allow_spinning', '0')
             session = ort.InferenceSession(file, options, providers=['CPUExecutionProvider'])
             feed = {i.name: x.numpy() for i, x in zip(session.get_inputs(), inputs, strict=True)}
             runs[f'{name} onnxruntime {label}'] = lambda s=session, f=feed: torch.from_numpy(
