@@ -19,7 +19,7 @@ from ea_nav_core.evaluate.calibrate import (
     choose_tau,
     closed_loop_scores,
 )
-from ea_nav_core.evaluate.closed_loop import EpisodeOutcome, run_episode
+from ea_nav_core.evaluate.closed_loop import EpisodeOutcome, is_still, run_episode
 from ea_nav_core.evaluate.config import EvalConfig
 from ea_nav_core.evaluate.controllers import ExpertController
 from ea_nav_core.evaluate.experiments_closed_loop import embodiment_experiment, route_match
@@ -74,6 +74,33 @@ def test_expert_reaches_the_goal_in_closed_loop():
     # arrival counts within the 0.25 m goal tolerance, so the path may be that much shorter
     assert out.path_length_m >= out.straight_m - 0.25
     assert out.route in world.routes
+
+
+class _StandStill:
+    """Commands no motion for ``still`` ticks, then drives straight at 0.2 m/s."""
+
+    def __init__(self, still: int):
+        self.still, self.ticks = still, 0
+
+    def reset(self):
+        self.ticks = 0
+
+    def act(self, obs):
+        self.ticks += 1
+        return (0.0, 0.0) if self.ticks <= self.still else (0.2, 0.0)
+
+
+@pytest.mark.parametrize('still', [20, 5])
+def test_a_timeout_that_stands_still_counts_as_stalled(still):
+    profile = body_sizes('turtlebot4')['Body']
+    world = make_world('gap', 2)
+    out = run_episode(world, profile, _StandStill(still), 'still', 'Body', max_steps=20)
+    assert out.timeout and out.steps == 20
+    assert out.still_ticks == still  # the goal stays far: every zero command counts
+    assert out.stalled == (still >= 10)
+    assert out.as_row()['still_ticks'] == still
+    assert not is_still(0.0, 0.0, (0.5, 0.0))  # at the goal, standing still is right
+    assert not is_still(0.0, 0.3, (3.0, 0.0))  # turning in place is not standing still
 
 
 def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
@@ -274,8 +301,13 @@ class _CannedPool:
         for job in jobs:
             ok = job.seed == 600_000 and job.size == 'Body'
             o = _outcome(success=ok, collided=not ok, seed=job.seed)
+            if self.stall_size is not None and job.size == self.stall_size:
+                o = dataclasses.replace(o, collided=False, timeout=True, still_ticks=o.steps)
             out.append(dataclasses.replace(o, method=job.method, body=job.body_name))
         return out
+
+    def __init__(self, stall_size=None):
+        self.stall_size = stall_size  # episodes of this size time out standing still
 
 
 def test_embodiment_experiment_counts_no_route_match_for_collided_episodes(tmp_path):
@@ -288,6 +320,18 @@ def test_embodiment_experiment_counts_no_route_match_for_collided_episodes(tmp_p
     assert res['overall']['ours_corr']['route_match'] == pytest.approx(1 / 18)
     assert res['overall']['ours_corr']['CR'] == pytest.approx(17 / 18)
     assert 'not met' in md.read_text()
+
+
+def test_table5_counts_the_timeouts_that_stood_still(tmp_path):
+    cfg = EvalConfig(out=str(tmp_path), embodiment_episodes=2, embodiment_robots=['turtlebot4'])
+    md, res = embodiment_experiment(
+        cfg, _CannedPool(stall_size='Body++'), ['ours_corr'], set(), lambda _: None
+    )
+    assert res['cells']['ours_corr/turtlebot4/gap/Body++']['stalled'] == 2
+    assert res['cells']['ours_corr/turtlebot4/gap/Body+']['stalled'] == 0  # collided
+    overall = res['overall']['ours_corr']
+    assert overall['timeouts'] == overall['stalled_timeouts'] == 6  # 2 worlds x 3 kinds
+    assert '| 6 of 6 |' in md.read_text()
 
 
 def test_select_worlds_skips_training_seeds_and_reports_it():

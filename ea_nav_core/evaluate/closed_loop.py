@@ -4,7 +4,9 @@ Loop per 0.1 s tick: render RGB-D at the true pose, express the goal in the base
 odometry (the paper's g, as the node does), ask the controller for (v, w), step the simulator.
 An episode ends on arrival (success), on the first collision (failure, counted by CR: the
 simulator rejects the colliding move, so carrying on would only measure how it pushes against
-the obstacle), or at the step limit (timeout).
+the obstacle), or at the step limit (timeout). ``still_ticks`` counts the ticks that command
+(almost) no motion while the goal is still far (``is_still``); a timeout that stood still for
+half its ticks or more is ``stalled`` (Table 5 counts them).
 """
 
 from __future__ import annotations
@@ -21,7 +23,18 @@ from ea_nav_core.sim.camera import CameraConfig
 from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
 from ea_nav_core.sim.worlds import World, route_taken
 
-__all__ = ['Observation', 'EpisodeOutcome', 'run_episode', 'camera_mount', 'step_limit']
+__all__ = [
+    'Observation',
+    'EpisodeOutcome',
+    'run_episode',
+    'camera_mount',
+    'is_still',
+    'step_limit',
+]
+
+STILL_SPEED_MPS = 0.02  # |v| below this ...
+STILL_TURN_RAD_S = 0.05  # ... and |w| below this: a command that does not move the robot
+STILL_GOAL_M = 1.0  # counted only while the goal is farther than this
 
 
 @dataclass
@@ -53,6 +66,12 @@ class EpisodeOutcome:
     corrections: int = 0  # ticks where the correction changed the plan
     stops: int = 0  # ticks where the plan was risky and no bin was feasible (no forward motion)
     risky_ticks: int = 0  # ticks whose raw plan was flagged risky (with or without correction)
+    still_ticks: int = 0  # ticks commanding (almost) no motion with the goal still far (STILL_*)
+
+    @property
+    def stalled(self) -> bool:
+        """A timeout that stood still for at least half of its ticks (``still_ticks``)."""
+        return self.timeout and self.still_ticks >= 0.5 * self.steps
 
     def as_row(self) -> dict:
         return {
@@ -70,6 +89,7 @@ class EpisodeOutcome:
             'corrections': self.corrections,
             'stops': self.stops,
             'risky_ticks': self.risky_ticks,
+            'still_ticks': self.still_ticks,
         }
 
 
@@ -79,6 +99,17 @@ def camera_mount(profile: RobotProfile) -> CameraMount:
         height_m=profile.camera_height,
         pitch_rad=math.radians(profile.camera_pitch_deg),
         x_m=profile.embodiment.length / 2.0,
+    )
+
+
+def is_still(v: float, w: float, goal_base) -> bool:
+    """A command of (almost) no motion while the goal is farther than ``STILL_GOAL_M``: what
+    a stalled plan sends (Table 5's timeouts are mostly such stalls). History-filling ticks at
+    the start count too (about 4 of an episode's hundreds)."""
+    return (
+        abs(v) < STILL_SPEED_MPS
+        and abs(w) < STILL_TURN_RAD_S
+        and math.hypot(float(goal_base[0]), float(goal_base[1])) > STILL_GOAL_M
     )
 
 
@@ -111,6 +142,7 @@ def run_episode(
     corrections = 0
     stops = 0
     risky_ticks = 0
+    still_ticks = 0
     collided = arrived = False
     steps = 0
     odom = sim.odometry.as_tuple()
@@ -120,6 +152,8 @@ def run_episode(
         goal = odom_to_base(world.goal, pose).astype(np.float32)
         obs = Observation(rgb, depth, goal, sim.time_s, pose, sim)
         v, w = controller.act(obs)
+        if is_still(v, w, goal):
+            still_ticks += 1
         plan = getattr(controller, 'last_plan', None)
         if plan is not None and plan.risky:
             risky_ticks += 1
@@ -159,4 +193,5 @@ def run_episode(
         corrections=corrections,
         stops=stops,
         risky_ticks=risky_ticks,
+        still_ticks=still_ticks,
     )

@@ -388,6 +388,8 @@ def embodiment_experiment(
             "is the one the expert's plan takes for that body in that world. **Route match**: "
             'the episode reached the goal (success, no collision) by that route; a stuck, '
             'timed-out or collided episode is never a match, whatever region it visited. '
+            '"Stalled timeouts": timeouts that commanded (almost) no motion, the goal still '
+            'more than 1 m away, for at least half their ticks. '
             '"Wrong-route successes": reached the goal by another route. ' + _CI_NOTE,
             markdown_table(
                 [
@@ -400,6 +402,7 @@ def embodiment_experiment(
                     'SR',
                     'CR',
                     'Timeout',
+                    'Stalled timeouts',
                     'Wrong-route successes',
                     'Expected routes',
                     'Routes of successes',
@@ -417,6 +420,7 @@ def embodiment_experiment(
                     *(f'Route match {s}' for s in BODY_SIZES),
                     'SR',
                     'CR',
+                    'Stalled timeouts',
                 ],
                 overall_rows,
             ),
@@ -521,6 +525,7 @@ def _embodiment_cell(items: list) -> tuple[dict, list]:
         fmt_rate(s['success'], s['n']),
         fmt_rate(s['collided'], s['n']),
         fmt_rate(s['timeout'], s['n']),
+        s['stalled'],
         wrong,
         _counts(exp),
         _counts(taken_ok) or '-',
@@ -541,6 +546,8 @@ def _embodiment_overall(methods: list[str], results: dict) -> tuple[dict, list]:
         k_match = sum(v['route_match_k'] for v in cells_m)
         k_coll = sum(v['collided'] for v in cells_m)
         k_succ = sum(v['success'] for v in cells_m)
+        k_to = sum(v['timeout'] for v in cells_m)
+        k_stall = sum(v['stalled'] for v in cells_m)
         overall[m] = {
             'n': n,
             'route_match': k_match / n if n else float('nan'),
@@ -548,6 +555,8 @@ def _embodiment_overall(methods: list[str], results: dict) -> tuple[dict, list]:
             'CR': k_coll / n if n else float('nan'),
             'CR_ci': wilson_interval(k_coll, n),
             'SR': k_succ / n if n else float('nan'),
+            'timeouts': int(k_to),
+            'stalled_timeouts': int(k_stall),
         }
         per_size = []
         for size in BODY_SIZES:
@@ -564,6 +573,7 @@ def _embodiment_overall(methods: list[str], results: dict) -> tuple[dict, list]:
                 *per_size,
                 fmt_rate(k_succ, n),
                 fmt_rate(k_coll, n),
+                f'{k_stall} of {k_to}',
             ]
         )
     return overall, overall_rows

@@ -72,7 +72,9 @@ def rate_summary(outcomes: list[EpisodeOutcome], z: float = 1.96) -> dict:
     ``n``; ``success`` / ``collided`` / ``timeout`` counts; ``SR`` / ``CR`` / ``TO`` fractions
     with ``SR_ci`` / ``CR_ci`` / ``TO_ci`` (lo, hi) Wilson intervals (z = 1.96: 95 %); ``SPL``;
     ``corrections`` (ticks the correction rotated the plan), ``stops`` (stop-turn ticks),
-    ``risky_ticks`` (ticks with a risky raw plan) and ``ticks``, summed over the episodes.
+    ``risky_ticks`` (ticks with a risky raw plan), ``still_ticks`` (ticks standing still with
+    the goal far) and ``ticks``, summed over the episodes; ``stalled``: timeouts that stood
+    still for at least half their ticks (``EpisodeOutcome.stalled``).
     """
     from ea_nav_core.metrics import wilson_interval
 
@@ -88,8 +90,9 @@ def rate_summary(outcomes: list[EpisodeOutcome], z: float = 1.96) -> dict:
         out[rate] = k / n if n else math.nan
         out[f'{rate}_ci'] = wilson_interval(k, n, z)
     out['SPL'] = nav_summary(outcomes)['SPL'] if n else math.nan
-    for key in ('corrections', 'stops', 'risky_ticks'):
+    for key in ('corrections', 'stops', 'risky_ticks', 'still_ticks'):
         out[key] = int(sum(getattr(o, key) for o in outcomes))
+    out['stalled'] = int(sum(o.stalled for o in outcomes))
     out['ticks'] = int(sum(o.steps for o in outcomes))
     return out
 
