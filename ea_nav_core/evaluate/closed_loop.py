@@ -104,8 +104,9 @@ def camera_mount(profile: RobotProfile) -> CameraMount:
 
 def is_still(v: float, w: float, goal_base) -> bool:
     """A command of (almost) no motion while the goal is farther than ``STILL_GOAL_M``: what
-    a stalled plan sends (Table 5's timeouts are mostly such stalls). History-filling ticks at
-    the start count too (about 4 of an episode's hundreds)."""
+    a stalled plan sends (candidate r10's Table 5: 11 of 264 timeouts stood still for half
+    their ticks; the others crept or dithered). History-filling ticks at the start count too
+    (about 4 of an episode's hundreds)."""
     return (
         abs(v) < STILL_SPEED_MPS
         and abs(w) < STILL_TURN_RAD_S
