@@ -53,6 +53,9 @@ ea_nav:
     risk_speed_floor: 1.0
     # Check every command against the obstacles seen in depth (needs camera_info).
     depth_guard: true
+    # Before driving to a new goal, turn in place once and face the heading the policy drives
+    # fastest on (it cannot see a detour behind it); skipped when the start heading scores well.
+    start_scan: true
     # Clearance [m] the depth guard keeps between the footprint and what depth saw.
     depth_guard_margin: 0.05
     # Publish geometry_msgs/TwistStamped (Nav2 Jazzy style) instead of Twist on cmd_vel.

@@ -180,6 +180,32 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _route_view(args: argparse.Namespace) -> int:
+    import csv
+
+    from ea_nav_core.atomic_files import write_text_atomic
+    from ea_nav_core.evaluate.route_view import route_view_markdown, route_view_summary
+
+    path = Path(args.csv)
+    if not path.is_file():
+        raise SystemExit(f'[ea-nav route-view] no such episode CSV: {path}')
+    with path.open(newline='') as f:
+        rows = list(csv.DictReader(f))
+    needed = {'method', 'world', 'seed', 'expected_route', 'route_match'}
+    missing = needed - set(rows[0] if rows else ())
+    if missing:
+        raise SystemExit(
+            f'[ea-nav route-view] {path} lacks the columns {sorted(missing)} '
+            '(expected table5_embodiment_episodes.csv from ea-nav eval)'
+        )
+    text = route_view_markdown(route_view_summary(rows, args.hfov_deg), args.hfov_deg)
+    print(text)
+    if args.out:
+        write_text_atomic(Path(args.out), text + '\n')
+        print(f'[ea-nav route-view] wrote {args.out}')
+    return 0
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     import torch
 
@@ -276,6 +302,14 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument('--method-b', default=None, help='method of B (default: --method)')
     cmp.add_argument('--out', default='', help='also write the Markdown report here')
     cmp.set_defaults(func=_compare)
+
+    rv = sub.add_parser(
+        'route-view', help="Table 5's route match split by the route being in view at the start"
+    )
+    rv.add_argument('csv', help='table5_embodiment_episodes.csv of an ea-nav eval')
+    rv.add_argument('--hfov-deg', type=float, default=87.0, help="camera's horizontal FOV")
+    rv.add_argument('--out', default='', help='also write the Markdown table here')
+    rv.set_defaults(func=_route_view)
 
     cal = sub.add_parser('calibrate', help='choose tau on validation episodes, store it')
     cal.add_argument('--checkpoint', required=True, help='.safetensors to calibrate')

@@ -26,6 +26,8 @@ inputs_bad         ERROR  (0, 0)        the goal is not finite
 waiting_for_goal   OK     (0, 0)        no goal
 goal_reached       OK     (0, 0)        distance to the goal <= ``goal_tolerance_m``
 policy_error       ERROR  (0, 0)        the policy raised, gave no plan, or a non-finite cmd
+scanning           OK     (0, w)        an active ``scan`` (``ea_nav_core.heading_scan``):
+                                        looking around before driving to a new goal
 history_filling    OK     (0, 0)        ``plan.history_full`` is False (first ticks, resets)
 blocked            WARN   (0, w)        ``plan.stopped``: risky, no feasible correction; w is
                                         the plan's turn in place
@@ -136,6 +138,7 @@ class State(StrEnum):
     APPROACHING = 'approaching_goal'
     DRIVING = 'driving'
     GUARDED = 'guarded'  # the depth guard (``ea_nav_core.safety``) replaced the command
+    SCANNING = 'scanning'  # looking around before driving (``ea_nav_core.heading_scan``)
 
 
 @dataclass(frozen=True)
@@ -437,15 +440,50 @@ def plan_and_decide(
     goal_base_xy,
     stale: Sequence[str],
     settings: ControlSettings,
+    scan=None,
+    yaw: float | None = None,
+    reset_history: Callable[[], Any] | None = None,
 ):
     """One tick: ``precheck``, and only when the tick needs a plan
     ``plan = step(**settings.policy_kwargs())`` (``Policy.step`` with the frames, goal,
     embodiment and stamp bound), then ``decide``. Returns (decision, plan or None).
 
     ``step`` is the only thing called; an exception from it propagates (the node turns it into
-    ``decide(None, ..., policy_error=...)``; the evaluation lets it fail loudly)."""
+    ``decide(None, ..., policy_error=...)``; the evaluation lets it fail loudly).
+
+    With an active ``scan`` (``heading_scan.HeadingScan``; ``yaw`` the odometry yaw in rad,
+    ``reset_history`` the policy's ``reset``): the tick's plan is made from the current frame
+    alone (history reset before it), scored (``heading_scan.plan_score``) and handed to the
+    scan; while the scan returns a turn, that is the command (state ``scanning``). The tick it
+    ends, the plan is decided as usual (its history is not full yet: the robot holds still)."""
     early = precheck(goal_base_xy, stale, settings)
     if early is not None:
         return early, None
+    scanning = scan is not None and scan.active
+    if scanning:
+        reset_history()
     plan = step(**settings.policy_kwargs())
+    if scanning:
+        from ea_nav_core.heading_scan import plan_score
+
+        score = plan_score(
+            plan.raw_actions,
+            plan.raw_distances,
+            settings.max_linear_speed,
+            settings.risk_threshold_m,
+        )
+        x, y = (float(c) for c in goal_base_xy)
+        cmd = scan.update(yaw, score, float(yaw) + math.atan2(y, x))
+        if cmd is not None:
+            w = _clamp(float(cmd[1]), settings.max_angular_speed)
+            return (
+                ControlDecision(
+                    (0.0, w),
+                    State.SCANNING,
+                    Level.OK,
+                    f'looking around before driving ({scan.phase}): heading score {score:.2f}, '
+                    f'best {scan.best_score:.2f}',
+                ),
+                plan,
+            )
     return decide(plan, goal_base_xy, stale, settings), plan

@@ -31,12 +31,20 @@ def control_settings(settings: NodeSettings) -> ControlSettings:
 
 
 def tick_decision(
-    policy, pair: FramePair | None, goal_base, reasons: list[str], settings: NodeSettings
+    policy,
+    pair: FramePair | None,
+    goal_base,
+    reasons: list[str],
+    settings: NodeSettings,
+    scan=None,
+    yaw: float | None = None,
 ) -> tuple[ControlDecision, object | None]:
     """``ea_nav_core.control.plan_and_decide`` with ``policy.step`` on the RGB/depth ``pair``
     (stamp: the RGB frame's), ``goal_base`` (2,) [m] in the base frame and the ``reasons`` the
     inputs cannot be used. An exception from the policy stops the robot (zero, ERROR), not the
-    node. Returns (decision, plan or None)."""
+    node. ``scan`` (``ea_nav_core.heading_scan.HeadingScan``, with ``yaw`` the odometry yaw
+    [rad]): looking around before driving, as in ``plan_and_decide``; None or no yaw: off.
+    Returns (decision, plan or None)."""
     control = control_settings(settings)
 
     def step(**kwargs):
@@ -50,7 +58,9 @@ def tick_decision(
         )
 
     try:
-        return plan_and_decide(step, goal_base, reasons, control)
+        if scan is None or yaw is None:
+            return plan_and_decide(step, goal_base, reasons, control)
+        return plan_and_decide(step, goal_base, reasons, control, scan, yaw, policy.reset)
     except Exception as exc:  # a failing model must stop the robot, not the node
         message = f'Policy.step failed: {type(exc).__name__}: {exc}; zero velocity'
         return decide(None, goal_base, reasons, control, policy_error=message), None

@@ -190,4 +190,5 @@ class InputCallbacks:
         """A goal was set (``log_line`` not None): the policy starts afresh on the next tick."""
         if log_line is not None:
             self._reset_policy = True
+            self._new_scan = True  # look around before driving to it (start_scan)
             self.get_logger().info(log_line)

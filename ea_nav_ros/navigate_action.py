@@ -53,6 +53,7 @@ PROGRESS_STATES = {
     State.CORRECTING,
     State.RISKY,
     State.HISTORY_FILLING,
+    State.SCANNING,
 }
 
 

@@ -67,6 +67,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from ea_nav_core.control import Level, State
+from ea_nav_core.heading_scan import HeadingScan
 from ea_nav_ros import params, robot_params
 from ea_nav_ros.decision import tick_decision
 from ea_nav_ros.decoding import LatestDecoder
@@ -131,6 +132,8 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
         self._goal = GoalTracker(param_goal_pending=settings.goal is not None)
         self._clock_watch = ClockWatch()
         self._reset_policy = False  # set by callbacks, done by the control tick
+        self._new_scan = False  # a new goal: the tick starts a new look-around (start_scan)
+        self._scan: HeadingScan | None = None  # this goal's, None before the first goal
         self._intrinsics: np.ndarray | None = None
         self._camera_info_size: tuple[int, int] | None = None  # (width, height) of camera_info
         self._guard = NodeGuard()
@@ -327,6 +330,7 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
             goal_base = None if self._goal.goal_base is None else self._goal.goal_base.copy()
             time_jump_note, self._time_jump_note = self._time_jump_note, None
             reset_policy, self._reset_policy = self._reset_policy, False
+            new_scan, self._new_scan = self._new_scan, False
             base_frame = self._goal.base_frame
             intrinsics, info_size = self._intrinsics, self._camera_info_size
             mount = self._guard.mount_for(
@@ -338,7 +342,12 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
             (log.warn if self._mount.differs else log.info)(mount_line)
         if reset_policy:
             self._policy.reset()
-        decision, plan = tick_decision(self._policy, pair, goal_base, reasons, settings)
+        if new_scan:
+            period_s = settings.control_period_s
+            self._scan = HeadingScan.for_limits(settings.max_angular_speed, period_s)
+        scan = self._scan if settings.start_scan else None
+        yaw = None if pose is None else pose[2]
+        decision, plan = tick_decision(self._policy, pair, goal_base, reasons, settings, scan, yaw)
         decision, guard_line = self._guard.apply(
             decision, pair, pose, settings, intrinsics, info_size, mount, frame_pose, now_ns
         )

@@ -106,6 +106,7 @@ class NodeSettings:
     risk_speed_floor: float = RISK_SPEED_FLOOR_OFF
     depth_guard: bool = True  # ea_nav_core.safety.DepthGuard checks every command
     depth_guard_margin: float = DEFAULT_GUARD_MARGIN_M  # m the guard's sweep must keep
+    start_scan: bool = True  # look around before driving to each goal (ea_nav_core.heading_scan)
 
     @property
     def control_period_s(self) -> float:
@@ -254,6 +255,16 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
                 'Clearance [m] the depth guard keeps between the footprint and what depth saw.',
                 0.0,
                 1.0,
+            ),
+        ),
+        'start_scan': (
+            True,
+            _plain(
+                'Before driving to a new goal, turn in place once and face the heading the '
+                'policy drives fastest on with clear predicted distances (it cannot see a detour '
+                'behind it; ea_nav_core.heading_scan); skipped when the start heading already '
+                'scores well. State scanning.',
+                _BOOL,
             ),
         ),
         'cmd_vel_stamped': (
@@ -476,6 +487,7 @@ def settings_from_values(values: dict[str, Any]) -> NodeSettings:
         risk_speed_floor=float(values['risk_speed_floor']),
         depth_guard=bool(values['depth_guard']),
         depth_guard_margin=float(values['depth_guard_margin']),
+        start_scan=bool(values['start_scan']),
         goal=_goal_tuple(values['goal']),
         cmd_vel_stamped=bool(values['cmd_vel_stamped']),
         rgb_compressed=bool(values['rgb_compressed']),
@@ -498,6 +510,7 @@ _RUNTIME_FIELDS = {
     'risk_speed_floor',
     'depth_guard',
     'depth_guard_margin',
+    'start_scan',
     'sync_slop',
     'watchdog_factor',
 }

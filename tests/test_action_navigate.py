@@ -55,7 +55,8 @@ def navigation(untrained: str, **params):
     from ea_nav_ros.node import EANavNode
 
     overrides = [Parameter('checkpoint', value=untrained)]
-    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    # the fake driver never turns: no look-around (start_scan) before each goal
+    overrides += [Parameter(k, value=v) for k, v in {'start_scan': False, **params}.items()]
     with ros_session(DOMAIN) as (context, executor, start):
         node = EANavNode(context=context, parameter_overrides=overrides)
         driver = RobotDriver(context)

@@ -165,6 +165,7 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
     assert "simulator's exact geometry" in table2
     table5 = (out / 'table5_embodiment.md').read_text()
     assert 'Route match' in table5 and 'Privileged expert' in table5
+    assert '| In view at start |' in table5  # evaluate.route_view's split
     summary = json.loads((out / 'summary.json').read_text())
     nav = summary['navigation']['results']
     assert set(nav) == {'turtlebot4', 'go2'}

@@ -44,7 +44,9 @@ def _untrained_checkpoint(tmp_path_factory):
 def running_node(
     params: dict | None = None, *, policy=None, stamped: bool = False, compressed: bool = False
 ):
-    params = {'checkpoint': UNTRAINED['path'], **(params or {})}
+    # the look-around before driving (start_scan) has its own test below; the fake driver's
+    # pose never turns, so with it on every goal would begin with a long scan
+    params = {'checkpoint': UNTRAINED['path'], 'start_scan': False, **(params or {})}
     overrides = [Parameter(k, value=v) for k, v in params.items()]
     with ros_session(DOMAIN) as (context, executor, start):
         node = EANavNode(context=context, parameter_overrides=overrides, policy=policy)
@@ -88,6 +90,29 @@ def test_drives_with_plan_markers_and_speed_limits():
         assert values['state'] in ('driving', 'correcting', 'blocked')
         assert float(values['tick_latency_s']) > 0.0
         assert values['embodiment_m'] == '0.138 0.178 0.192 0.010'
+
+
+def test_new_goal_starts_with_a_scan_in_place_that_start_scan_turns_off():
+    # the untrained plan creeps (score < 0.7 of the limit): the node looks around first
+    with running_node({'start_scan': True, 'max_angular_speed': 1.2}) as (_, driver):
+        client = AsyncParameterClient(driver.node, 'ea_nav')
+        assert client.wait_for_services(timeout_sec=5.0)
+        driver.send_goal(3.0, 0.0)
+        t0 = time.monotonic()
+        assert driver.stream_until_moving(2.0), 'no command after the goal'
+        driver.stream(0.5)
+        turning = _moving(driver.commands_since(t0))
+        assert len(turning) >= 3 and all(
+            v == 0.0 and w == pytest.approx(0.75 * 1.2) for _, v, w in turning
+        ), turning[:5]
+        assert driver.last_diagnostic()[3]['state'] == 'scanning'
+        off = _future(client.set_parameters([Parameter('start_scan', value=False)]))
+        assert off.results[0].successful, off.results[0].reason
+        t1 = time.monotonic()
+        driver.stream(HISTORY_S + 1.0)
+        after = driver.commands_since(t1 + 0.2)
+        assert any(v != 0.0 for _, v, _ in after), 'start_scan off: the plan is not driven'
+        assert driver.last_diagnostic()[3]['state'] != 'scanning'
 
 
 def test_missing_then_stale_depth_stops_within_one_period_and_resumes():

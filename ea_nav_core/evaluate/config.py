@@ -11,7 +11,8 @@ reports say how many were skipped.
 
 Closed-loop methods (``nav_methods``, ``embodiment_methods``):
 
-- ``ours_corr``: ours, Risk-Aware Correction on (the deployed behaviour);
+- ``ours_corr``: ours, Risk-Aware Correction on, no look-around before driving (the deployed
+  behaviour until 2026-12-24 and the base of the ablations below);
 - ``ours_stoponly``: ours, risky plans always stop and turn in place, never rotated by the
   correction head (``Policy.step(correction_mode='stop_only')``);
 - ``ours_nocorr``: ours, ``use_correction`` off (risky plans are driven as predicted);
@@ -21,6 +22,8 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
   policy's own decisions alone, as deployed before 2026-12-21;
 - ``ours_verified``: ours with correction and the guard, plus the two options that are off by
   default: verified correction (0.1 m) and the risk speed cap (0.2; ``ea_nav_core.control``);
+- ``ours_scan``: ``ours_corr`` that looks around before driving to each goal
+  (``ea_nav_core.heading_scan``): the node's default since 2026-12-24 (``start_scan``);
 - ``ours_notoken``: the token-free model with correction (only with ``no_token_checkpoint``);
 - ``reactive``: the depth-only reactive baseline;
 - ``expert``: the privileged expert (true map and pose), the upper bound.
@@ -42,6 +45,7 @@ METHODS = (
     'ours_nocapture',
     'ours_noguard',
     'ours_verified',
+    'ours_scan',
     'ours_notoken',
     'reactive',
     'expert',

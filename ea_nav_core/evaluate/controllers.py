@@ -98,6 +98,7 @@ class PolicyController:
         correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M,
         risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR,
         guard=None,
+        start_scan: bool = False,
     ):
         self.policy = policy
         self.profile = profile
@@ -114,6 +115,11 @@ class PolicyController:
             risk_speed_floor=risk_speed_floor,
         )
         self.guard = guard  # an ``ea_nav_core.safety.DepthGuard`` or None
+        self.scan = None
+        if start_scan:
+            from ea_nav_core.heading_scan import HeadingScan
+
+            self.scan = HeadingScan.for_limits(profile.max_angular_speed)
         self.last_plan = None
         self.last_decision: ControlDecision | None = None
 
@@ -121,6 +127,8 @@ class PolicyController:
         self.policy.reset()
         if self.guard is not None:
             self.guard.reset()
+        if self.scan is not None:
+            self.scan.reset()
         self.last_plan = None
         self.last_decision = None
 
@@ -130,7 +138,15 @@ class PolicyController:
                 obs.rgb, obs.depth_m, obs.goal_base, self.profile.embodiment, obs.stamp_s, **kwargs
             )
 
-        decision, plan = plan_and_decide(step, obs.goal_base, [], self.settings)
+        decision, plan = plan_and_decide(
+            step,
+            obs.goal_base,
+            [],
+            self.settings,
+            scan=self.scan,
+            yaw=obs.odom_pose[2],
+            reset_history=self.policy.reset,
+        )
         if self.guard is not None:
             decision = self.guard.apply(decision, obs.depth_m, obs.odom_pose, obs.stamp_s)
         self.last_plan = plan

@@ -46,6 +46,7 @@ NAV_METHODS = {
     'ours_nocapture': 'Ours (w/ corr, w/o goal capture)',
     'ours_noguard': 'Ours (w/ corr, w/o depth guard)',
     'ours_verified': 'Ours (w/ corr, guard, verified correction and speed cap)',
+    'ours_scan': "Ours (w/ corr, look around first: the node's default)",
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
     'reactive': 'Depth-only reactive',
     'expert': 'Privileged expert (upper bound)',
@@ -262,6 +263,7 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
         ('ours_corr', 'ours_nocapture', "goal capture's own effect"),
         ('ours_corr', 'ours_noguard', "the depth guard's own effect"),
         ('ours_verified', 'ours_corr', 'verified correction and the speed cap (off by default)'),
+        ('ours_scan', 'ours_corr', 'looking around before driving'),
     ]
     effects: dict = {}
     for a, b, what in pairs:
@@ -358,6 +360,7 @@ def embodiment_experiment(
 
     The size-appropriate route is the one the privileged expert's plan takes for that body in
     that world; an episode is a route match only when it reaches the goal by that route."""
+    from ea_nav_core.evaluate.route_view import route_view_markdown, route_view_summary
     from ea_nav_core.sim.plot import plot_topdown
     from ea_nav_core.sim.worlds import make_world
 
@@ -425,6 +428,9 @@ def embodiment_experiment(
                 overall_rows,
             ),
             _embodiment_checks(overall),
+            route_view_markdown(route_view_summary(rows_csv, world_of=make_world))
+            + '\n\nThe policy has no map: it heads for a route it sees but has to find one it '
+            'does not (``ea_nav_core.evaluate.route_view``).',
             _worlds_table('Robot / kind', 'Skipped (no path / route)', worlds_info),
             '\n'.join(f'![{p}]({p})' for p in plots),
         ],

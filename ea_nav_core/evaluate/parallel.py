@@ -48,6 +48,7 @@ class PolicySpec:
     correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M
     risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
     depth_guard: bool = True  # ``ea_nav_core.safety.DepthGuard`` on the command
+    start_scan: bool = False  # look around before driving (``ea_nav_core.heading_scan``)
 
 
 @dataclass(frozen=True)
@@ -136,6 +137,7 @@ def make_controller(method: str, profile, world, image_size: int):
         correction_min_clearance_m=spec.correction_min_clearance_m,
         risk_speed_floor=spec.risk_speed_floor,
         guard=guard,
+        start_scan=spec.start_scan,
     )
 
 

@@ -103,6 +103,7 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
             risk_speed_floor=TRIED_RISK_SPEED_FLOOR,
         ),
         'ours_noguard': PolicySpec(ours_path, tau_ours, True, 'full', depth_guard=False),
+        'ours_scan': PolicySpec(ours_path, tau_ours, True, 'full', start_scan=True),
     }
     if cfg.no_token_checkpoint:
         specs['ours_notoken'] = PolicySpec(cfg.no_token_checkpoint, tau_no_token, True, 'full')
