@@ -82,6 +82,8 @@ from dataclasses import dataclass
 from enum import IntEnum, StrEnum
 from typing import Any
 
+from ea_nav_core.heading_scan import plan_score
+
 __all__ = [
     'DEFAULT_CORRECTION_MIN_CLEARANCE_M',
     'DEFAULT_GOAL_CAPTURE_RADIUS_M',
@@ -464,8 +466,6 @@ def plan_and_decide(
         reset_history()
     plan = step(**settings.policy_kwargs())
     if scanning:
-        from ea_nav_core.heading_scan import plan_score
-
         score = plan_score(
             plan.raw_actions,
             plan.raw_distances,
