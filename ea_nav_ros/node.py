@@ -345,6 +345,8 @@ class EANavNode(InputCallbacks, WatchdogCallbacks, RobotWiring, DiagnosticsRepor
         if new_scan:
             period_s = settings.control_period_s
             self._scan = HeadingScan.for_limits(settings.max_angular_speed, period_s)
+        if time_jump_note is not None:
+            self._scan = None  # odometry was reset: the scan's yaw record no longer holds
         scan = self._scan if settings.start_scan else None
         yaw = None if pose is None else pose[2]
         decision, plan = tick_decision(self._policy, pair, goal_base, reasons, settings, scan, yaw)

@@ -176,6 +176,7 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'ours_nocapture',
         'ours_noguard',
         'ours_verified',
+        'ours_scan',
         'ours_notoken',
         'expert',
         'reactive',

@@ -293,6 +293,7 @@ def test_node_hands_decoded_rgb_frames_to_the_encoder_thread():
     import rclpy
     from geometry_msgs.msg import PoseStamped
     from rclpy.context import Context
+    from rclpy.parameter import Parameter
 
     from ea_nav_ros.node import EANavNode
     from msg_adapters import depth_to_image, odometry, rgb_to_image
@@ -302,7 +303,9 @@ def test_node_hands_decoded_rgb_frames_to_the_encoder_thread():
     policy = Policy(model, inference='fast')
     context = Context()
     rclpy.init(context=context, domain_id=97)
-    node = EANavNode(context=context, policy=policy)
+    # no look-around: its ticks reset the history and encode their own frame (start_scan)
+    no_scan = [Parameter('start_scan', value=False)]
+    node = EANavNode(context=context, policy=policy, parameter_overrides=no_scan)
     goal = PoseStamped()
     goal.header.frame_id = 'odom'
     goal.pose.position.x, goal.pose.orientation.w = 3.0, 1.0

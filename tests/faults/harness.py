@@ -88,6 +88,8 @@ class NodeProcess:
 
     def __init__(self, domain: int, params: dict | None = None) -> None:
         self._log = tempfile.NamedTemporaryFile('w+', suffix='.log', delete=False)
+        # faults, not the look-around before driving (start_scan; its own tests elsewhere)
+        params = {'start_scan': False, **(params or {})}
         self.proc = subprocess.Popen(
             node_command(params),
             env=node_env(domain),
