@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from policy_doubles import ForwardPolicy
 
 from ea_nav_core.control import ControlSettings, State, plan_and_decide
 from ea_nav_core.heading_scan import HeadingScan, ScanSettings, plan_score
-from ea_nav_core.policy import Plan
 
 
 def run_scan(scan, score_of, yaw0=0.0, dt=0.1, ticks=400):
@@ -93,34 +93,16 @@ def test_bad_scan_settings_are_named(kwargs):
         HeadingScan(ScanSettings(rate_rad_s=1.0)).update(math.nan, 0.0)
 
 
-def plan(v, history_full=True):
-    acts = np.tile([v, 0.0], (8, 1))
-    return Plan(
-        waypoints=np.zeros((8, 2)),
-        actions=acts,
-        distances=np.ones(8),
-        raw_waypoints=np.zeros((8, 2)),
-        raw_actions=acts,
-        raw_distances=np.ones(8),
-        risky=False,
-        correction_deg=None,
-        feasibility=None,
-        stopped=False,
-        cmd=(v, 0.0),
-        history_full=history_full,
-        tick_s=0.0,
-        stamp_s=0.0,
-    )
-
-
 def test_control_tick_scans_with_fresh_history_then_decides_as_usual():
     settings = ControlSettings(max_linear_speed=0.3, max_angular_speed=2.0)
     scan = HeadingScan(ScanSettings(rate_rad_s=1.5, max_ticks=3))
     resets, steps = [], []
 
+    creeping = ForwardPolicy(0.06)  # score 0.06 / 0.3 = 0.2: not good enough, scan
+
     def step(**kwargs):
         steps.append(kwargs)
-        return plan(0.06)  # score 0.2: not good enough, scan
+        return creeping.step(None, None, (3.0, 0.0), None, 0.0)
 
     d, p = plan_and_decide(step, (3.0, 0.0), [], settings, scan, 0.0, lambda: resets.append(1))
     assert d.state == State.SCANNING and d.cmd == (0.0, 1.5) and p is not None
