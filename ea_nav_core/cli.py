@@ -184,7 +184,11 @@ def _route_view(args: argparse.Namespace) -> int:
     import csv
 
     from ea_nav_core.atomic_files import write_text_atomic
-    from ea_nav_core.evaluate.route_view import route_view_markdown, route_view_summary
+    from ea_nav_core.evaluate.route_view import (
+        DEFAULT_HFOV_DEG,
+        route_view_markdown,
+        route_view_summary,
+    )
 
     path = Path(args.csv)
     if not path.is_file():
@@ -198,7 +202,8 @@ def _route_view(args: argparse.Namespace) -> int:
             f'[ea-nav route-view] {path} lacks the columns {sorted(missing)} '
             '(expected table5_embodiment_episodes.csv from ea-nav eval)'
         )
-    text = route_view_markdown(route_view_summary(rows, args.hfov_deg), args.hfov_deg)
+    hfov = DEFAULT_HFOV_DEG if args.hfov_deg is None else args.hfov_deg
+    text = route_view_markdown(route_view_summary(rows, hfov), hfov)
     print(text)
     if args.out:
         write_text_atomic(Path(args.out), text + '\n')
@@ -307,7 +312,9 @@ def build_parser() -> argparse.ArgumentParser:
         'route-view', help="Table 5's route match split by the route being in view at the start"
     )
     rv.add_argument('csv', help='table5_embodiment_episodes.csv of an ea-nav eval')
-    rv.add_argument('--hfov-deg', type=float, default=87.0, help="camera's horizontal FOV")
+    rv.add_argument(
+        '--hfov-deg', type=float, default=None, help="camera's horizontal FOV [default: the sim's]"
+    )
     rv.add_argument('--out', default='', help='also write the Markdown table here')
     rv.set_defaults(func=_route_view)
 

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ea_nav_core.frames import wrap_angle
+
 __all__ = ['DEFAULT_SCAN_RATE_FRACTION', 'HeadingScan', 'ScanSettings', 'plan_score']
 
 DEFAULT_SCAN_RATE_FRACTION = 0.75  # of max_angular_speed: a full circle in 4.4 s (TurtleBot 4)
@@ -82,10 +84,6 @@ def plan_score(actions, distances, max_linear_speed: float, risk_threshold_m: fl
     return float(np.asarray(actions, np.float64)[:, 0].mean()) / max_linear_speed
 
 
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
 class HeadingScan:
     """One goal's look-around (module docstring); ``reset`` for the next goal."""
 
@@ -115,7 +113,7 @@ class HeadingScan:
         return self.phase != 'done'
 
     def _record(self, yaw: float, score: float, goal_yaw: float | None) -> None:
-        off = 0.0 if goal_yaw is None else abs(_wrap(yaw - goal_yaw))
+        off = 0.0 if goal_yaw is None else abs(wrap_angle(yaw - goal_yaw))
         self.scores.append((yaw, score, off))
         if score > self.best_score:
             self.best_score = score
@@ -144,14 +142,14 @@ class HeadingScan:
             self.phase, self._last_yaw, self._ticks = 'turning', yaw, 0
             return 0.0, s.rate_rad_s
         if self.phase == 'turning':
-            self._turned += abs(_wrap(yaw - self._last_yaw))
+            self._turned += abs(wrap_angle(yaw - self._last_yaw))
             self._last_yaw = yaw
             self._record(yaw, score, goal_yaw)
             if self._turned < 2.0 * math.pi and self._ticks < s.tick_limit:
                 return 0.0, s.rate_rad_s
             self.phase, self._ticks = 'facing', 0
         # facing the best heading
-        err = _wrap(self.best_yaw - yaw)
+        err = wrap_angle(self.best_yaw - yaw)
         if abs(err) <= s.face_tolerance_rad or self._ticks > s.tick_limit:
             self.phase = 'done'
             return None

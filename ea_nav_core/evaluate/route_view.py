@@ -22,6 +22,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from ea_nav_core.frames import wrap_angle
 from ea_nav_core.metrics import wilson_interval
 from ea_nav_core.sim.camera import CameraConfig
 
@@ -33,13 +34,12 @@ DEFAULT_MAX_RANGE_M = CameraConfig.max_range_m  # its depth range (10 m): beyond
 
 def route_bearing(world, route: str) -> tuple[float, float]:
     """(bearing deg, distance m) of the centre of ``world.routes[route]`` from the start pose;
-    the bearing is from the start heading, CCW positive, in (-180, 180]."""
+    the bearing is from the start heading, CCW positive, in [-180, 180)."""
     if route not in world.routes:
         raise KeyError(f'world {world.kind} {world.seed} has no route region {route!r}')
     cx, cy = np.asarray(world.routes[route], np.float64).mean(axis=0)
     sx, sy, syaw = world.start
-    bearing = math.atan2(cy - sy, cx - sx) - syaw
-    bearing = math.atan2(math.sin(bearing), math.cos(bearing))
+    bearing = wrap_angle(math.atan2(cy - sy, cx - sx) - syaw)
     return math.degrees(bearing), math.hypot(cx - sx, cy - sy)
 
 
