@@ -158,7 +158,13 @@ def test_sensors_goal_and_clock_arrive_and_odometry_follows_cmd_vel():
         status = json.loads(got['status'][-1].data)
         assert status['world'] == 'easy' and status['collisions'] == 0
         assert status['arrived'] is False
-        assert status['path_length_m'] == pytest.approx(bridge.rig.path_length_m, abs=0.2)
+        # the last status is up to one status period old: check it against its own pose (the
+        # drive was straight from the start, so path length = distance from the start) and
+        # against the rig's total, which can only have grown since
+        x0, y0, _ = bridge.rig.trajectory[0]
+        moved = math.hypot(status['pose'][0] - x0, status['pose'][1] - y0)
+        assert status['path_length_m'] == pytest.approx(moved, abs=1e-6)
+        assert status['path_length_m'] <= bridge.rig.path_length_m + 1e-9
 
 
 def test_stale_cmd_vel_stops_the_robot():
