@@ -18,9 +18,9 @@ topics, cmd_vel, the node's plan, markers and diagnostics, the bridge status) an
 ``summary.json``; prints SR / CR / SPL.
 
 Several seeds (``--seeds 0-9``, ``--seeds 0 1 2``, ``--seeds 0-4 7``) write the same for each
-seed under ``OUT/seed_<n>/`` and then print, per body and for both together, route match (the
-driven route region is the expert's for that body), SR and CR with counts (``SR 7/10``) and
-SPL; ``OUT/summary.json`` holds these and one line per episode.
+seed under ``OUT/seed_<n>/`` and then print, per body and for both together, route match (as
+in the evaluation's Table 5: the body reached the goal, without a collision, by the expert's
+route region for that body), SR and CR with counts (``SR 7/10``) and SPL; ``OUT/summary.json`` holds these and one line per episode.
 
 Risky waypoints: the node colours each plan waypoint by its predicted clearance d (red 1,
 green 2d / (2 delta) below the risk threshold delta); a waypoint whose green channel is below 1
@@ -53,6 +53,7 @@ from rclpy.serialization import deserialize_message
 from ea_nav_core.checkpoints import default_checkpoint_path
 from ea_nav_core.frames import base_to_odom
 from ea_nav_core.metrics import navigation_metrics
+from ea_nav_core.evaluate.experiments_closed_loop import route_match
 from ea_nav_core.sim import Expert, make_world, route_taken
 from ea_nav_ros.cdr import rclpy_message_class
 from ea_nav_ros.demo_plot import plot_routes
@@ -520,10 +521,11 @@ def _run_seed(args, seed: int, out: Path, policy, checkpoint: Path, trained: boo
 
 
 def seed_totals(runs: list[BodyRun]) -> dict:
-    """Counts and rates over ``runs``: episodes, route match (driven route = expert's), SR, CR."""
+    """Counts and rates over ``runs``: episodes, route match (arrived by the expert's route, the
+    evaluation's ``route_match``), SR, CR."""
     n = len(runs)
     counts = {
-        'route_match': sum(r.route is not None and r.route == r.expert_route for r in runs),
+        'route_match': sum(route_match(r, r.expert_route) for r in runs),
         'success': sum(r.success for r in runs),
         'collided': sum(r.collided for r in runs),
     }

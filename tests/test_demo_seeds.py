@@ -30,14 +30,16 @@ def test_seed_totals_count_route_match_success_and_collisions():
         [
             run(True, False, 'narrow', 'narrow'),
             run(False, True, 'detour', 'narrow'),
-            run(True, True, 'detour', 'detour'),
+            run(True, True, 'detour', 'detour'),  # arrived after a collision: no match
+            run(False, False, 'detour', 'detour'),  # right route, never arrived: no match
+            run(True, False, 'detour', 'detour'),
             run(False, False, None, None),  # no route region visited: no match
         ]
     )
-    assert totals['episodes'] == 4
-    assert (totals['route_match'], totals['success'], totals['collided']) == (2, 2, 2)
-    assert totals['SR'] == pytest.approx(0.5) and totals['CR'] == pytest.approx(0.5)
-    assert totals['SPL'] == pytest.approx(0.5 * 4.0 / 5.0)
+    assert totals['episodes'] == 6
+    assert (totals['route_match'], totals['success'], totals['collided']) == (2, 3, 2)
+    assert totals['SR'] == pytest.approx(0.5) and totals['CR'] == pytest.approx(2 / 6)
+    assert totals['SPL'] == pytest.approx(3 / 6 * 4.0 / 5.0)
 
 
 def test_bad_seeds_are_a_usage_error(capsys):
