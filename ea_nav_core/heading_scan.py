@@ -41,9 +41,20 @@ import numpy as np
 
 from ea_nav_core.frames import wrap_angle
 
-__all__ = ['DEFAULT_SCAN_RATE_FRACTION', 'HeadingScan', 'ScanSettings', 'plan_score']
+__all__ = [
+    'DEFAULT_SCAN_RATE_FRACTION',
+    'TRIED_SCAN_GOAL_MARGIN',
+    'HeadingScan',
+    'ScanSettings',
+    'plan_score',
+]
 
 DEFAULT_SCAN_RATE_FRACTION = 0.75  # of max_angular_speed: a full circle in 4.4 s (TurtleBot 4)
+
+
+# the goal_margin that the evaluation's ``ours_scan_goal`` tries (scores are fractions of the
+# speed limit: two headings 0.15 apart differ by 15 % of it)
+TRIED_SCAN_GOAL_MARGIN = 0.15
 
 
 @dataclass(frozen=True)
@@ -92,11 +103,14 @@ class HeadingScan:
         self.reset()
 
     @classmethod
-    def for_limits(cls, max_angular_speed: float, dt_s: float = 0.1) -> HeadingScan:
+    def for_limits(
+        cls, max_angular_speed: float, dt_s: float = 0.1, goal_margin: float = 0.0
+    ) -> HeadingScan:
         """The scan the node and the evaluation run: ``DEFAULT_SCAN_RATE_FRACTION`` of the
-        body's angular limit, ``dt_s`` its control period."""
+        body's angular limit, ``dt_s`` its control period, ``goal_margin`` as in
+        ``ScanSettings``."""
         rate = DEFAULT_SCAN_RATE_FRACTION * float(max_angular_speed)
-        return cls(ScanSettings(rate_rad_s=rate, dt_s=dt_s))
+        return cls(ScanSettings(rate_rad_s=rate, dt_s=dt_s, goal_margin=goal_margin))
 
     def reset(self) -> None:
         self.phase = 'start'  # start -> turning -> facing -> done

@@ -20,7 +20,8 @@ topics, cmd_vel, the node's plan, markers and diagnostics, the bridge status) an
 Several seeds (``--seeds 0-9``, ``--seeds 0 1 2``, ``--seeds 0-4 7``) write the same for each
 seed under ``OUT/seed_<n>/`` and then print, per body and for both together, route match (as
 in the evaluation's Table 5: the body reached the goal, without a collision, by the expert's
-route region for that body), SR and CR with counts (``SR 7/10``) and SPL; ``OUT/summary.json`` holds these and one line per episode.
+route region for that body), SR and CR with counts (``SR 7/10``) and SPL; ``OUT/summary.json``
+holds these and one line per episode.
 
 Risky waypoints: the node colours each plan waypoint by its predicted clearance d (red 1,
 green 2d / (2 delta) below the risk threshold delta); a waypoint whose green channel is below 1
@@ -51,9 +52,9 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 
 from ea_nav_core.checkpoints import default_checkpoint_path
+from ea_nav_core.evaluate.experiments_closed_loop import route_match
 from ea_nav_core.frames import base_to_odom
 from ea_nav_core.metrics import navigation_metrics
-from ea_nav_core.evaluate.experiments_closed_loop import route_match
 from ea_nav_core.sim import Expert, make_world, route_taken
 from ea_nav_ros.cdr import rclpy_message_class
 from ea_nav_ros.demo_plot import plot_routes

@@ -24,6 +24,9 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
   default: verified correction (0.1 m) and the risk speed cap (0.2; ``ea_nav_core.control``);
 - ``ours_scan``: ``ours_corr`` that looks around before driving to each goal
   (``ea_nav_core.heading_scan``): the node's default since 2026-12-24 (``start_scan``);
+- ``ours_scan_goal``: ``ours_scan`` whose scan, among the headings scoring within
+  ``heading_scan.TRIED_SCAN_GOAL_MARGIN`` of the best, faces the one closest to the goal
+  (``ScanSettings.goal_margin``; off by default);
 - ``ours_notoken``: the token-free model with correction (only with ``no_token_checkpoint``);
 - ``reactive``: the depth-only reactive baseline;
 - ``expert``: the privileged expert (true map and pose), the upper bound.
@@ -46,6 +49,7 @@ METHODS = (
     'ours_noguard',
     'ours_verified',
     'ours_scan',
+    'ours_scan_goal',
     'ours_notoken',
     'reactive',
     'expert',

@@ -99,6 +99,7 @@ class PolicyController:
         risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR,
         guard=None,
         start_scan: bool = False,
+        scan_goal_margin: float = 0.0,
     ):
         self.policy = policy
         self.profile = profile
@@ -119,7 +120,9 @@ class PolicyController:
         if start_scan:
             from ea_nav_core.heading_scan import HeadingScan
 
-            self.scan = HeadingScan.for_limits(profile.max_angular_speed)
+            self.scan = HeadingScan.for_limits(
+                profile.max_angular_speed, goal_margin=scan_goal_margin
+            )
         self.last_plan = None
         self.last_decision: ControlDecision | None = None
 

@@ -47,6 +47,7 @@ NAV_METHODS = {
     'ours_noguard': 'Ours (w/ corr, w/o depth guard)',
     'ours_verified': 'Ours (w/ corr, guard, verified correction and speed cap)',
     'ours_scan': "Ours (w/ corr, look around first: the node's default)",
+    'ours_scan_goal': 'Ours (look around first, the best heading nearest the goal)',
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
     'reactive': 'Depth-only reactive',
     'expert': 'Privileged expert (upper bound)',
@@ -264,6 +265,7 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
         ('ours_corr', 'ours_noguard', "the depth guard's own effect"),
         ('ours_verified', 'ours_corr', 'verified correction and the speed cap (off by default)'),
         ('ours_scan', 'ours_corr', 'looking around before driving'),
+        ('ours_scan_goal', 'ours_scan', "the scan's preference for the goal's direction"),
     ]
     effects: dict = {}
     for a, b, what in pairs:

@@ -49,6 +49,7 @@ class PolicySpec:
     risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
     depth_guard: bool = True  # ``ea_nav_core.safety.DepthGuard`` on the command
     start_scan: bool = False  # look around before driving (``ea_nav_core.heading_scan``)
+    scan_goal_margin: float = 0.0  # ``heading_scan.ScanSettings.goal_margin``
 
 
 @dataclass(frozen=True)
@@ -138,6 +139,7 @@ def make_controller(method: str, profile, world, image_size: int):
         risk_speed_floor=spec.risk_speed_floor,
         guard=guard,
         start_scan=spec.start_scan,
+        scan_goal_margin=spec.scan_goal_margin,
     )
 
 

@@ -87,6 +87,7 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
     """The learned methods of the closed loop as ``parallel.PolicySpec`` (by method key)."""
     from ea_nav_core.control import TRIED_CORRECTION_MIN_CLEARANCE_M, TRIED_RISK_SPEED_FLOOR
     from ea_nav_core.evaluate.parallel import PolicySpec
+    from ea_nav_core.heading_scan import TRIED_SCAN_GOAL_MARGIN
     from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD
 
     specs = {
@@ -104,6 +105,14 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
         ),
         'ours_noguard': PolicySpec(ours_path, tau_ours, True, 'full', depth_guard=False),
         'ours_scan': PolicySpec(ours_path, tau_ours, True, 'full', start_scan=True),
+        'ours_scan_goal': PolicySpec(
+            ours_path,
+            tau_ours,
+            True,
+            'full',
+            start_scan=True,
+            scan_goal_margin=TRIED_SCAN_GOAL_MARGIN,
+        ),
     }
     if cfg.no_token_checkpoint:
         specs['ours_notoken'] = PolicySpec(cfg.no_token_checkpoint, tau_no_token, True, 'full')
