@@ -20,6 +20,11 @@ MultiThreadedExecutor thread; a second node publishes the bag and records the no
 (cmd_vel, ~/plan, ~/markers, /diagnostics), which are written to OUT (rosbag2 MCAP) at the sim
 time they were published. A summary (ticks, commands, stops, corrections, latency) is printed.
 
+The node's look-around before each goal (``start_scan``) is off in a replay: a recording is
+open loop, its robot never turns for the scan, so the scan would spin out its tick limits and
+the commands after it would answer frames of a robot that did not turn. ``--ros-args -p
+start_scan:=true`` turns it back on.
+
 Deterministic mode (the default) makes every control tick happen at a defined sim time after its
 data has arrived: the control timer fires on the grid k * P of its period P (anchored at sim
 time 0, when it was created), so /clock is stepped to the midpoints t_k = (k + 1/2) P; between two
@@ -310,7 +315,8 @@ def replay(
 ) -> ReplayResult:
     """Replay ``bag_path`` through a fresh in-process ea_nav node; write outputs to ``out_path``.
 
-    ``ros_args``: extra node arguments after ``--ros-args`` (``-p goal:=[2.0,0.0]``, ``-r``).
+    ``ros_args``: extra node arguments after ``--ros-args`` (``-p goal:=[2.0,0.0]``, ``-r``);
+    they come after the replay's own ``-p start_scan:=false`` and so can turn it back on.
     ``topic_map``: {role: bag topic} (``msg_adapters.bag_topics``). ``policy``: optional
     stand-in for the checkpoint's policy (tests). Raises BagError when the bag cannot be
     opened at all, StartupError when the node cannot start and ReplayError when it stalls;
@@ -326,6 +332,9 @@ def replay(
     cli_args = ['--ros-args']
     if params_file:
         cli_args += ['--params-file', str(params_file)]
+    # open loop: the recorded robot never turns for the look-around, so it is off unless the
+    # caller's own -p start_scan:=true (after this one, so it wins) asks for it
+    cli_args += ['-p', 'start_scan:=false']
     cli_args += list(ros_args or [])
     roles, _ = bag_topics.resolve_roles(types, topic_map)
     if topic_map and 'rgb' in topic_map and 'rgb_compressed' in roles:

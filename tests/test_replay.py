@@ -66,6 +66,20 @@ def test_bag_replays_and_matches_its_golden_output(bag, tmp_path, capsys):
     assert _cmd_vel_count(out) == golden['ticks']
 
 
+def test_the_look_around_is_off_in_a_replay_unless_asked_for(tmp_path, capsys):
+    # synthetic_corridor's first tick scores below the scan's accept score with the shipped
+    # model: with start_scan on it turns in place for the whole (open-loop) recording
+    bag = ROOT / 'bags' / 'synthetic_corridor'
+    states = {}
+    for label, extra in (('default', []), ('on', ['--ros-args', '-p', 'start_scan:=true'])):
+        record, out = tmp_path / f'{label}.json', tmp_path / label
+        args = [str(bag), '--out', str(out), '--json', str(record), *extra]
+        assert main(args) == 0, capsys.readouterr().err
+        states[label] = json.loads(record.read_text())['states']
+    assert 'scanning' not in states['default'] and 'driving' in states['default']
+    assert 'scanning' in states['on']
+
+
 def test_truncated_input_is_reported_and_what_could_be_read_is_written(tmp_path, capsys):
     source = ROOT / 'bags' / 'synthetic_corridor' / 'synthetic_corridor.mcap'
     truncated = tmp_path / 'cut.mcap'
