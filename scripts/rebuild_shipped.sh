@@ -82,5 +82,5 @@ if [ ! -f "$OUT/eval/summary.json" ]; then
     --embodiment-methods ours_scan ours_corr expert
 fi
 echo "rebuilt: $OUT/r10/model.safetensors; evaluation: $OUT/eval"
-ea compare "$OUT/eval" reports --out "$OUT/eval/vs_shipped_reports.md" > /dev/null
+ea compare "$OUT/eval" reports --method ours_scan --out "$OUT/eval/vs_shipped_reports.md" > /dev/null
 echo "paired with the shipped figures: $OUT/eval/vs_shipped_reports.md"
