@@ -177,6 +177,7 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'ours_noguard',
         'ours_verified',
         'ours_scan',
+        'ours_scan_goal',
         'ours_notoken',
         'expert',
         'reactive',
