@@ -189,15 +189,15 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
     assert 'ours_corr-ours_stoponly' in summary['navigation']['effects']['go2']
     assert 'ours_corr-ours_noguard' in summary['navigation']['effects']['go2']
     emb = summary['embodiment']
-    assert set(emb['overall']) == {'ours_corr', 'expert'}
-    assert len(emb['cells']) == 2 * 2 * 3 * 3  # methods x robots x kinds x sizes
+    assert set(emb['overall']) == {'ours_scan', 'ours_corr', 'expert'}  # the default rows
+    assert len(emb['cells']) == 3 * 2 * 3 * 3  # methods x robots x kinds x sizes
     # tau: the checkpoints' calibrated value ('ours' holds 0.3), else 0.5
     assert summary['correction_threshold'] == 0.3
     assert summary['correction_threshold_no_token'] == 0.5
     assert 'tau = 0.3' in (out / 'table3_correction.md').read_text()
     with open(out / 'table5_embodiment_episodes.csv') as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 36 and {'expected_route', 'route_match', 'robot', 'size'} <= set(rows[0])
+    assert len(rows) == 54 and {'expected_route', 'route_match', 'robot', 'size'} <= set(rows[0])
     for row in rows:  # a match needs a success
         assert row['route_match'] == 'False' or row['success'] == 'True'
     # calibrating on the generated held-out episode writes tau into a copy of the checkpoint
@@ -322,7 +322,14 @@ def test_embodiment_experiment_counts_no_route_match_for_collided_episodes(tmp_p
     # one match in 2 worlds x 3 kinds x 3 sizes; every other episode collided by the route
     assert res['overall']['ours_corr']['route_match'] == pytest.approx(1 / 18)
     assert res['overall']['ours_corr']['CR'] == pytest.approx(17 / 18)
-    assert 'not met' in md.read_text()
+    assert 'not met' in md.read_text() and '**Goal check** (Ours (w/ corr))' in md.read_text()
+    # with the look-around evaluated, the goal is checked on it: what the node runs
+    md, _ = embodiment_experiment(
+        cfg, _CannedPool(), ['ours_scan', 'ours_corr'], set(), lambda _: None
+    )
+    assert "**Goal check** (Ours (w/ corr, look around first: the node's default))" in (
+        md.read_text()
+    )
 
 
 def test_table5_counts_the_timeouts_that_stood_still(tmp_path):

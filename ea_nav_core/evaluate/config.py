@@ -78,7 +78,10 @@ class EvalConfig:
     robot: list[str] = field(default_factory=lambda: ['turtlebot4', 'go2'])  # Table 4 bodies
     nav_methods: list[str] = field(default_factory=lambda: list(METHODS))  # Table 4 rows
     embodiment_robots: list[str] = field(default_factory=lambda: ['turtlebot4', 'go2'])
-    embodiment_methods: list[str] = field(default_factory=lambda: ['ours_corr', 'expert'])
+    # Table 5 rows: what the node runs (look-around on), the same without it, the ceiling
+    embodiment_methods: list[str] = field(
+        default_factory=lambda: ['ours_scan', 'ours_corr', 'expert']
+    )
     size_base: str = 'turtlebot4'  # height / P_max / limits of the S..L sizes
     image_size: int = 64
     max_steps: int = 0  # closed-loop step limit; 0: 2x straight-line time at top speed + 10 s

@@ -588,12 +588,14 @@ def _embodiment_overall(methods: list[str], results: dict) -> tuple[dict, list]:
 
 
 def _embodiment_checks(overall: dict) -> str:
-    """The goal check of ours (w/ corr) and the expert's ceiling, as Markdown ('' if neither)."""
+    """The goal check of what the node runs (``ours_scan`` if evaluated, else ``ours_corr``)
+    and the expert's ceiling, as Markdown ('' if neither)."""
     checks = []
-    if 'ours_corr' in overall:
-        o = overall['ours_corr']
+    deployed = next((m for m in ('ours_scan', 'ours_corr') if m in overall), None)
+    if deployed is not None:
+        o = overall[deployed]
         checks.append(
-            f'**Goal check** (ours w/ corr): route match over all cells '
+            f'**Goal check** ({NAV_METHODS[deployed]}): route match over all cells '
             f'{fmt_pct(o["route_match"])} % {_ci(o["route_match_ci"])} (goal >= 90 %: '
             f'{"met" if o["route_match"] >= 0.9 else "not met"}); CR over all cells '
             f'{fmt_pct(o["CR"])} % {_ci(o["CR_ci"])} (goal <= 10 %: '
