@@ -42,6 +42,7 @@ import numpy as np
 from ea_nav_core.frames import wrap_angle
 
 __all__ = [
+    'DEFAULT_SCAN_ACCEPT_SCORE',
     'DEFAULT_SCAN_RATE_FRACTION',
     'TRIED_SCAN_GOAL_MARGIN',
     'HeadingScan',
@@ -50,6 +51,7 @@ __all__ = [
 ]
 
 DEFAULT_SCAN_RATE_FRACTION = 0.75  # of max_angular_speed: a full circle in 4.4 s (TurtleBot 4)
+DEFAULT_SCAN_ACCEPT_SCORE = 0.7  # a start heading scoring at least this needs no scan
 
 
 # the goal_margin that the evaluation's ``ours_scan_goal`` tries (scores are fractions of the
@@ -60,7 +62,7 @@ TRIED_SCAN_GOAL_MARGIN = 0.15
 @dataclass(frozen=True)
 class ScanSettings:
     rate_rad_s: float  # turn rate of the scan, rad/s (> 0)
-    accept_score: float = 0.7  # a start heading scoring at least this needs no scan
+    accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE  # a start heading scoring this needs no scan
     face_tolerance_rad: float = math.radians(10.0)  # close enough to the best heading
     face_gain: float = 2.0  # rad/s per rad of yaw error while turning to the best heading
     dt_s: float = 0.1  # the control period, for the tick limits
@@ -104,13 +106,20 @@ class HeadingScan:
 
     @classmethod
     def for_limits(
-        cls, max_angular_speed: float, dt_s: float = 0.1, goal_margin: float = 0.0
+        cls,
+        max_angular_speed: float,
+        dt_s: float = 0.1,
+        goal_margin: float = 0.0,
+        accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE,
     ) -> HeadingScan:
         """The scan the node and the evaluation run: ``DEFAULT_SCAN_RATE_FRACTION`` of the
-        body's angular limit, ``dt_s`` its control period, ``goal_margin`` as in
-        ``ScanSettings``."""
+        body's angular limit, ``dt_s`` its control period, ``goal_margin`` and
+        ``accept_score`` as in ``ScanSettings``."""
         rate = DEFAULT_SCAN_RATE_FRACTION * float(max_angular_speed)
-        return cls(ScanSettings(rate_rad_s=rate, dt_s=dt_s, goal_margin=goal_margin))
+        settings = ScanSettings(
+            rate_rad_s=rate, dt_s=dt_s, goal_margin=goal_margin, accept_score=accept_score
+        )
+        return cls(settings)
 
     def reset(self) -> None:
         self.phase = 'start'  # start -> turning -> facing -> done

@@ -404,6 +404,8 @@ def test_eval_config_lists_and_checks():
         EvalConfig(robot=['walle'])
     with pytest.raises(ValueError, match='test_labels'):
         EvalConfig(test_labels='lidar')
+    with pytest.raises(ValueError, match='scan_accept_score'):
+        EvalConfig(scan_accept_score=float('nan'))
     args = build_parser().parse_args(
         ['eval', '--robot', 'go2', '--workers', '3', '--test-labels', 'depth', '--no-progress']
     )

@@ -34,6 +34,17 @@ def test_a_good_start_heading_needs_no_scan():
     assert scan.active and scan.update(0.3, 0.1) == (0.0, 1.0)
 
 
+def test_for_limits_takes_the_accept_score_and_goal_margin():
+    default = HeadingScan.for_limits(2.0)
+    assert (
+        default.settings.rate_rad_s == pytest.approx(1.5) and default.settings.accept_score == 0.7
+    )
+    strict = HeadingScan.for_limits(2.0, accept_score=0.8, goal_margin=0.1)
+    assert (strict.settings.accept_score, strict.settings.goal_margin) == (0.8, 0.1)
+    assert default.update(0.0, 0.75) is None  # 0.75 is good enough by default
+    assert strict.update(0.0, 0.75) == (0.0, 1.5)  # not for 0.8: it turns
+
+
 def test_scan_turns_a_full_circle_then_faces_the_best_heading():
     # the best heading is -100 deg (behind-right), a weaker one at +40
     def score(yaw):

@@ -34,9 +34,11 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
+from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE
 
 __all__ = ['EvalConfig', 'EXPERIMENTS', 'METHODS', 'LABEL_SOURCES']
 
@@ -87,6 +89,8 @@ class EvalConfig:
     max_steps: int = 0  # closed-loop step limit; 0: 2x straight-line time at top speed + 10 s
     correction_threshold: float | None = None  # tau; None: each checkpoint's calibrated, else 0.5
     risk_threshold: float = DEFAULT_RISK_THRESHOLD_M  # delta_s
+    # the look-around's accept score for ours_scan / ours_scan_goal (the node's is the default)
+    scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE
     threads: int = 2  # torch threads of the offline experiments (this process)
     workers: int = 2  # closed-loop worker processes (1: in this process), one torch thread each
     progress: bool = True  # a tqdm bar per experiment
@@ -110,6 +114,10 @@ class EvalConfig:
                 raise ValueError(f'eval.{name}: unknown {bad}; choose from {list(ROBOT_PROFILES)}')
         if not self.robot and 'navigation' in self.experiments:
             raise ValueError('eval.robot: name at least one robot for the navigation table')
+        if not math.isfinite(self.scan_accept_score):
+            raise ValueError(
+                f'eval.scan_accept_score must be finite, got {self.scan_accept_score}'
+            )
         if self.test_labels not in LABEL_SOURCES:
             raise ValueError(
                 f'eval.test_labels must be one of {LABEL_SOURCES}, got {self.test_labels!r}'

@@ -100,6 +100,7 @@ class PolicyController:
         guard=None,
         start_scan: bool = False,
         scan_goal_margin: float = 0.0,
+        scan_accept_score: float | None = None,
     ):
         self.policy = policy
         self.profile = profile
@@ -120,8 +121,9 @@ class PolicyController:
         if start_scan:
             from ea_nav_core.heading_scan import HeadingScan
 
+            extra = {} if scan_accept_score is None else {'accept_score': scan_accept_score}
             self.scan = HeadingScan.for_limits(
-                profile.max_angular_speed, goal_margin=scan_goal_margin
+                profile.max_angular_speed, goal_margin=scan_goal_margin, **extra
             )
         self.last_plan = None
         self.last_decision: ControlDecision | None = None

@@ -23,6 +23,7 @@ from ea_nav_core.control import (
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_RISK_SPEED_FLOOR,
 )
+from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE
 
 __all__ = [
     'PolicySpec',
@@ -50,6 +51,7 @@ class PolicySpec:
     depth_guard: bool = True  # ``ea_nav_core.safety.DepthGuard`` on the command
     start_scan: bool = False  # look around before driving (``ea_nav_core.heading_scan``)
     scan_goal_margin: float = 0.0  # ``heading_scan.ScanSettings.goal_margin``
+    scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE  # ``ScanSettings.accept_score``
 
 
 @dataclass(frozen=True)
@@ -140,6 +142,7 @@ def make_controller(method: str, profile, world, image_size: int):
         guard=guard,
         start_scan=spec.start_scan,
         scan_goal_margin=spec.scan_goal_margin,
+        scan_accept_score=spec.scan_accept_score,
     )
 
 

@@ -104,7 +104,14 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
             risk_speed_floor=TRIED_RISK_SPEED_FLOOR,
         ),
         'ours_noguard': PolicySpec(ours_path, tau_ours, True, 'full', depth_guard=False),
-        'ours_scan': PolicySpec(ours_path, tau_ours, True, 'full', start_scan=True),
+        'ours_scan': PolicySpec(
+            ours_path,
+            tau_ours,
+            True,
+            'full',
+            start_scan=True,
+            scan_accept_score=cfg.scan_accept_score,
+        ),
         'ours_scan_goal': PolicySpec(
             ours_path,
             tau_ours,
@@ -112,6 +119,7 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
             'full',
             start_scan=True,
             scan_goal_margin=TRIED_SCAN_GOAL_MARGIN,
+            scan_accept_score=cfg.scan_accept_score,
         ),
     }
     if cfg.no_token_checkpoint:
@@ -154,6 +162,7 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
         'correction_threshold_no_token': tau_no_token,
         'test_labels': cfg.test_labels,
         'workers': cfg.workers,
+        'scan_accept_score': cfg.scan_accept_score,
     }
     timing = model_timing(ours.cfg, CONTROL_DT_S)
     exps = set(cfg.experiments)
