@@ -22,6 +22,7 @@ from ea_nav_core.control import (
 )
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.evaluate.reactive import ReactiveController
+from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE, HeadingScan
 from ea_nav_core.sim.expert import Expert
 
 __all__ = [
@@ -100,7 +101,7 @@ class PolicyController:
         guard=None,
         start_scan: bool = False,
         scan_goal_margin: float = 0.0,
-        scan_accept_score: float | None = None,
+        scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE,
     ):
         self.policy = policy
         self.profile = profile
@@ -119,11 +120,10 @@ class PolicyController:
         self.guard = guard  # an ``ea_nav_core.safety.DepthGuard`` or None
         self.scan = None
         if start_scan:
-            from ea_nav_core.heading_scan import HeadingScan
-
-            extra = {} if scan_accept_score is None else {'accept_score': scan_accept_score}
             self.scan = HeadingScan.for_limits(
-                profile.max_angular_speed, goal_margin=scan_goal_margin, **extra
+                profile.max_angular_speed,
+                goal_margin=scan_goal_margin,
+                accept_score=scan_accept_score,
             )
         self.last_plan = None
         self.last_decision: ControlDecision | None = None
