@@ -230,3 +230,33 @@ def test_dagger_rollout_through_the_depth_guard_stops_short_of_a_wall_it_drives_
     lateral = np.abs(guarded['label_poses'][near, -1, 1] - guarded['pose'][near, 1])
     onward = guarded['label_poses'][near, -1, 0] - guarded['pose'][near, 0]
     assert np.median(lateral) > 0.05 and np.median(onward) < 0.02
+
+
+def test_dagger_rollout_with_the_look_around_turns_in_place_first_and_labels_those_states():
+    # start_scan: the rollout starts as the node does, turning in place through a full circle
+    # before the plan drives (a plan at a third of the speed limit scores under the accept
+    # score); without it the same policy drives off at once. Every scan tick is a recorded
+    # state with the expert's label
+    from ea_nav_core.policy import Policy
+    from ea_nav_core.train.dagger import dagger_episode
+
+    cfg = Policy.load('ea_nav_core/checkpoints/ea_nav_tiny.safetensors').cfg
+    spec = dataclasses.replace(episode_spec(3, 0, ('easy',), ('turtlebot4',)), body=TB4)
+    world = World('easy', 0, (), (0.0, 0.0, 0.0), (2.0, 0.0), (-5, 5, -5, 5))
+    plain = dagger_episode(ForwardPolicy(0.1, cfg=cfg), spec, 0.0, 32, 0, world=world)
+    scanned = dagger_episode(ForwardPolicy(0.1, cfg=cfg), spec, 0.0, 32, 0, world=world,
+                             start_scan=True)  # fmt: skip
+    assert bool(scanned['start_scan']) and not bool(plain['start_scan'])
+
+    def turning_in_place(ep):
+        v, w = ep['action'][:, 0], ep['action'][:, 1]
+        return (np.abs(v) < 1e-6) & (np.abs(w) > 0.1)
+
+    assert turning_in_place(plain).sum() == 0
+    spin = turning_in_place(scanned)
+    assert spin.sum() > 20
+    yaw = np.unwrap(scanned['pose'][:, 2])
+    assert np.ptp(yaw[: np.flatnonzero(spin)[-1] + 1]) > 1.5 * math.pi
+    assert not bool(scanned['collided']) and bool(plain['success'])
+    assert len(scanned['pose']) > spin.sum()  # it drove on after the scan
+    assert scanned['label_poses'].shape == (len(scanned['pose']), 8, 3)

@@ -41,7 +41,7 @@ def test_rebuild_runs_every_step_and_resumes(tmp_path):
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
     checkpoint, with their own bodies, the round BC's own peak lr and the rollouts' controller
-    (the depth guard and the correction gate on), and the earlier run's round data joined by
+    (the depth guard, the correction gate and the look-around on), and the earlier run's round data joined by
     ``extra_data``."""
     base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
                 dagger_steps=2, stage2_steps=2, label_stride=12, val_episodes=1, batch_size=4,
@@ -56,6 +56,7 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
         dagger_lr_max=2e-4,
         dagger_guard=True,
         dagger_correction=True,
+        dagger_scan=True,
         extra_data=[str(tmp_path / 'a' / 'data' / 'dagger_1')],
         **base,
     )
@@ -71,9 +72,10 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
     assert stage2_cfg['data'] == round_cfg['data']
     ep = np.load(tmp_path / 'b' / 'data' / 'dagger_2' / 'episode_00000.npz')
     assert float(ep['beta']) == 0.25
-    assert bool(ep['guard']) and bool(ep['use_correction'])
+    assert bool(ep['guard']) and bool(ep['use_correction']) and bool(ep['start_scan'])
     first_round = np.load(tmp_path / 'a' / 'data' / 'dagger_1' / 'episode_00000.npz')
     assert not bool(first_round['guard']) and not bool(first_round['use_correction'])
+    assert not bool(first_round['start_scan'])
     assert json.loads(read_metadata(final)['train_data'])[-1].endswith('dagger_2')
 
 

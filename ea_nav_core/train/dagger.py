@@ -22,10 +22,12 @@ checkpoint ran with neither (the action branch alone). Since the node runs the g
 failures are no longer collisions but stalls: the guard holds the body in front of a gap it
 does not fit or a wall indoors, and the action branch keeps asking to go on. Only rollouts
 with the guard visit those states, so the expert can label the way out of them (turn to the
-detour, find the door).
+detour, find the door). ``start_scan`` adds the node's look-around at the start
+(``ea_nav_core.heading_scan``), so the round also labels the states it leaves the body in: a
+body the scan turned away from a passage it fits is shown the turn back (round 11 on).
 
 Files: ``episode_NNNNN.npz`` with the keys of ``sim.episodes`` plus ``label_poses``, ``beta``,
-``guard``, ``use_correction``; written atomically, existing files are kept
+``guard``, ``use_correction``, ``start_scan``; written atomically, existing files are kept
 (a killed round resumes).
 """
 
@@ -59,10 +61,11 @@ def dagger_episode(
     guard: bool = False,
     use_correction: bool = False,
     world=None,
+    start_scan: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Arrays of one DAgger episode of ``spec`` (an ``episodes.EpisodeSpec``); ``guard`` and
-    ``use_correction``: the controller the policy drives through (module docstring);
-    ``world``: a ``sim.worlds.World`` to use instead of the spec's."""
+    """Arrays of one DAgger episode of ``spec`` (an ``episodes.EpisodeSpec``); ``guard``,
+    ``use_correction`` and ``start_scan``: the controller the policy drives through (module
+    docstring); ``world``: a ``sim.worlds.World`` to use instead of the spec's."""
     from ea_nav_core.evaluate.closed_loop import Observation, step_limit
     from ea_nav_core.evaluate.controllers import PolicyController, simulated_depth_guard
     from ea_nav_core.frames import odom_to_base
@@ -85,6 +88,7 @@ def dagger_episode(
         use_correction=use_correction,
         name='dagger',
         guard=simulated_depth_guard(body, image_size) if guard else None,
+        start_scan=start_scan,
     )
     controller.reset()
     rng = np.random.default_rng([seed, 17])
@@ -127,14 +131,17 @@ def dagger_episode(
         'beta': np.float32(beta),
         'guard': np.bool_(guard),
         'use_correction': np.bool_(use_correction),
+        'start_scan': np.bool_(start_scan),
     }
 
 
 def _write(job) -> tuple[bool, bool, int]:
-    path, spec, beta, image_size, seed, guard, use_correction = job
+    path, spec, beta, image_size, seed, guard, use_correction, start_scan = job
     from ea_nav_core.atomic_files import write_npz_atomic
 
-    data = dagger_episode(_STATE['policy'], spec, beta, image_size, seed, guard, use_correction)
+    data = dagger_episode(
+        _STATE['policy'], spec, beta, image_size, seed, guard, use_correction, None, start_scan
+    )
     write_npz_atomic(path, data)
     return bool(data['success']), bool(data['collided']), len(data['pose'])
 
@@ -153,12 +160,13 @@ def generate_dagger_round(
     progress: bool = True,
     guard: bool = False,
     use_correction: bool = False,
+    start_scan: bool = False,
 ) -> dict:
     """Write ``n`` DAgger episodes of the policy in ``checkpoint`` to ``out_dir``.
 
     Episode i draws its world and body from (``seed``, i) as ``sim.episodes`` does; ``beta``:
-    probability of executing the expert's command at a tick; ``guard``, ``use_correction``: the
-    controller the policy drives through (module docstring). Returns counts.
+    probability of executing the expert's command at a tick; ``guard``, ``use_correction``,
+    ``start_scan``: the controller the policy drives through (module docstring). Returns counts.
     """
     from tqdm import tqdm
 
@@ -179,6 +187,7 @@ def generate_dagger_round(
             seed * 100_003 + i,
             guard,
             use_correction,
+            start_scan,
         )
         for i in todo
     ]

@@ -86,6 +86,9 @@ class RebuildConfig:
     # the correction gate (train.dagger). Both off for rounds 1-4 of the shipped checkpoint
     dagger_guard: bool = False
     dagger_correction: bool = False  # see dagger_guard
+    # DAgger rollouts start with the node's look-around (start_scan, ea_nav_core.heading_scan),
+    # so the rounds label the states the deployed policy reaches after it. Off before round 11
+    dagger_scan: bool = False
     # continue from a trained checkpoint instead of stage 1: the DAgger rounds first_round ..
     # dagger_rounds start from it (their seeds and betas are those of their round numbers), and
     # their BC runs on the expert data, those rounds and extra_data (model card, "r5")
@@ -244,6 +247,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
             progress=cfg.progress,
             guard=cfg.dagger_guard,
             use_correction=cfg.dagger_correction,
+            start_scan=cfg.dagger_scan,
         )
         data.append(str(round_dir))
         had = _trained(out / f'dagger_{r}') and counts['new'] == 0
