@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
-# Rebuilds the shipped checkpoint (ea_nav_core/checkpoints/ea_nav_tiny.safetensors, "r10") from
-# nothing: the seven `ea-nav rebuild` runs it was made by, each starting from the one before
+# Rebuilds the shipped checkpoint (ea_nav_core/checkpoints/ea_nav_tiny.safetensors, "r11") from
+# nothing: the eight `ea-nav rebuild` runs it was made by, each starting from the one before
 # (model card, "The shipped checkpoint"), then its held-out evaluation.
 #
 #   bash scripts/rebuild_shipped.sh [OUT]        # OUT defaults to runs/shipped
 #
 # Every step resumes: run it again after an interruption and it goes on from what is on disk.
-# Wall time on two CPU cores: about 7-8 hours in all (r4 about 90 min, each later round
-# 45-110 min, the evaluation about 80 min). Seeded throughout, but not bit-identical with the
-# shipped file: rounds 5-10 drove through the depth guard as it was on their day
+# Wall time on two CPU cores: about 8-9 hours in all (r4 about 90 min, each later round
+# 45-110 min, the evaluation about 50-80 min). Seeded throughout, but not bit-identical with the
+# shipped file: rounds 5-11 drove through the depth guard as it was on their day
 # (the model card says which), and float sums differ between CPUs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -63,7 +63,7 @@ ea rebuild --out-dir "$OUT/r9" "${common[@]}" \
   --dagger-robots scaled_robot scaled_robot turtlebot4 turtlebot4 go2 go2 turtlebot3_burger \
   --extra-data "$OUT/r7/data/dagger_7" "$OUT/r8/data/dagger_8"
 
-# r10 (shipped since 2026-12-24): round 10 from r9, r8's mix, rounds 7-10 together
+# r10 (shipped 2026-12-24): round 10 from r9, r8's mix, rounds 7-10 together
 ea rebuild --out-dir "$OUT/r10" "${common[@]}" \
   --init-checkpoint "$OUT/r9/model.safetensors" --first-round 10 \
   --dagger-rounds 10 --dagger-episodes 200 --dagger-steps 1500 --stage2-steps 1500 \
@@ -71,16 +71,25 @@ ea rebuild --out-dir "$OUT/r10" "${common[@]}" \
   --dagger-robots scaled_robot scaled_robot scaled_robot turtlebot4 go2 turtlebot3_burger \
   --extra-data "$OUT/r7/data/dagger_7" "$OUT/r8/data/dagger_8" "$OUT/r9/data/dagger_9"
 
+# r11 (shipped since 2026-12-24): round 11 from r10, native bodies in gap worlds, rollouts
+# starting with the look-around, rounds 7-11 together
+ea rebuild --out-dir "$OUT/r11" "${common[@]}" --dagger-scan \
+  --init-checkpoint "$OUT/r10/model.safetensors" --first-round 11 \
+  --dagger-rounds 11 --dagger-episodes 200 --dagger-steps 1500 --stage2-steps 1500 \
+  --dagger-kinds gap gap gap overhang curb indoor hard \
+  --dagger-robots turtlebot4 turtlebot4 go2 go2 scaled_robot scaled_robot turtlebot3_burger \
+  --extra-data "$OUT/r7/data/dagger_7" "$OUT/r8/data/dagger_8" "$OUT/r9/data/dagger_9" \
+  "$OUT/r10/data/dagger_10"
 # held-out evaluation as in reports/ (Tables 2-5; ours_scan is what the node runs)
 if [ ! -f "$OUT/eval/summary.json" ]; then
-  ea eval --out "$OUT/eval" --checkpoint "$OUT/r10/model.safetensors" \
-    --train-data "$OUT/r10/data/expert" "$OUT/r7/data/dagger_7" "$OUT/r8/data/dagger_8" \
-    "$OUT/r9/data/dagger_9" "$OUT/r10/data/dagger_10" \
+  ea eval --out "$OUT/eval" --checkpoint "$OUT/r11/model.safetensors" \
+    --train-data "$OUT/r11/data/expert" "$OUT/r7/data/dagger_7" "$OUT/r8/data/dagger_8" \
+    "$OUT/r9/data/dagger_9" "$OUT/r10/data/dagger_10" "$OUT/r11/data/dagger_11" \
     --robot turtlebot4 go2 --episodes 40 --embodiment-episodes 40 --workers 2 --threads 1 \
     --experiments perception correction navigation embodiment \
     --nav-methods ours_scan ours_corr ours_noguard ours_stoponly ours_nocorr reactive expert \
     --embodiment-methods ours_scan ours_corr expert
 fi
-echo "rebuilt: $OUT/r10/model.safetensors; evaluation: $OUT/eval"
+echo "rebuilt: $OUT/r11/model.safetensors; evaluation: $OUT/eval"
 ea compare "$OUT/eval" reports --method ours_scan --out "$OUT/eval/vs_shipped_reports.md" > /dev/null
 echo "paired with the shipped figures: $OUT/eval/vs_shipped_reports.md"

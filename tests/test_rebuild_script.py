@@ -26,7 +26,7 @@ def _commands() -> list[list[str]]:
 
 def test_every_command_of_the_rebuild_chain_parses_with_the_cli():
     commands = _commands()
-    assert [c[0] for c in commands].count('rebuild') >= 7
+    assert [c[0] for c in commands].count('rebuild') >= 8
     assert {c[0] for c in commands} == {'rebuild', 'eval', 'compare'}
     parser = build_parser()
     for argv in commands:
