@@ -140,7 +140,14 @@ def _write(job) -> tuple[bool, bool, int]:
     from ea_nav_core.atomic_files import write_npz_atomic
 
     data = dagger_episode(
-        _STATE['policy'], spec, beta, image_size, seed, guard, use_correction, None, start_scan
+        _STATE['policy'],
+        spec,
+        beta,
+        image_size,
+        seed,
+        guard,
+        use_correction,
+        start_scan=start_scan,
     )
     write_npz_atomic(path, data)
     return bool(data['success']), bool(data['collided']), len(data['pose'])
