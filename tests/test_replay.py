@@ -76,7 +76,10 @@ def test_the_look_around_is_off_in_a_replay_unless_asked_for(tmp_path, capsys):
         args = [str(bag), '--out', str(out), '--json', str(record), *extra]
         assert main(args) == 0, capsys.readouterr().err
         states[label] = json.loads(record.read_text())['states']
-    assert 'scanning' not in states['default'] and 'driving' in states['default']
+    # by default the node goes from filling its history straight to moving (driving or
+    # correcting, whichever the plans ask for), never through the scan
+    assert 'scanning' not in states['default']
+    assert {'driving', 'correcting'} & set(states['default'])
     assert 'scanning' in states['on']
 
 
