@@ -105,8 +105,12 @@ def build_exact_labels(
     seed: int,
     progress: bool = True,
     feasible_clearance_m: float = 0.0,
+    index_offset: int = 0,
+    desc: str = 'exact risk labels',
 ) -> RiskLabels:
-    """The ``RiskLabels`` cache of ``risk_build.build_risk_labels``, from exact geometry."""
+    """The ``RiskLabels`` cache of ``risk_build.build_risk_labels``, from exact geometry
+    (``index_offset`` as there: the seed of frame t of record j is
+    ``[seed, index_offset + j, t]``)."""
     from ea_nav_core.data.risk_build import collect_labels
     from ea_nav_core.embodiment import Embodiment
 
@@ -119,10 +123,17 @@ def build_exact_labels(
             body = Embodiment.from_vector(rec.embodiment)
             outlines[i] = box_outline_points(relevant_box_rows(rec.obstacles, body))
         return exact_frame_labels(
-            rec, t, timing, [seed, i, t], max_risk, outlines[i], None, feasible_clearance_m
+            rec,
+            t,
+            timing,
+            [seed, index_offset + i, t],
+            max_risk,
+            outlines[i],
+            None,
+            feasible_clearance_m,
         )
 
     info = {'max_risk': max_risk, 'seed': seed, 'source': 'exact'}
     if feasible_clearance_m:
         info['feasible_clearance_m'] = feasible_clearance_m
-    return collect_labels(records, timing, stride, label, 'exact risk labels', info, progress)
+    return collect_labels(records, timing, stride, label, desc, info, progress)

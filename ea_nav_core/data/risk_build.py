@@ -10,14 +10,14 @@ feasible bins, and up to ``max_risk_per_frame`` risk trajectories. Frames where 
 standing (a plan shorter than 5 cm) are skipped: their "trajectory" has no direction to
 rotate.
 
-The cache is a ``risk_labels_*.npz`` next to the episodes (its name carries the parameters),
-so both stage 2 runs that use the same data (with and without augmentation) share it.
+The cache is one ``risk_labels_group_*.npz`` per data folder, next to its episodes (its name
+carries their content and the parameters: ``label_cache``), so both stage 2 runs that use the
+same data (with and without augmentation) share it, and a later run that adds a folder labels
+only that folder.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from pathlib import Path
 
@@ -148,67 +148,91 @@ def build_risk_labels(
     seed: int,
     progress: bool = True,
     feasible_clearance_m: float = 0.0,
+    index_offset: int = 0,
+    desc: str = 'risk labels',
 ) -> RiskLabels:
+    """Depth-path labels of ``records``; ``index_offset``: the index of ``records[0]`` in the
+    whole training list (the seed of frame t of its record j is ``[seed, index_offset + j, t]``,
+    ``label_cache``)."""
+
     def label(i: int, t: int):
         return frame_labels(
-            records[i], t, timing, [seed, i, t], max_risk, None, feasible_clearance_m
-        )
+            records[i], t, timing, [seed, index_offset + i, t], max_risk, None,
+            feasible_clearance_m,
+        )  # fmt: skip
 
     info = {'max_risk': max_risk, 'seed': seed}
     if feasible_clearance_m:
         info['feasible_clearance_m'] = feasible_clearance_m
-    return collect_labels(records, timing, stride, label, 'risk labels', info, progress)
+    return collect_labels(records, timing, stride, label, desc, info, progress)
 
 
 def cached_risk_labels(
     cfg, records: list[EpisodeRecord], timing: SampleTiming, model_cfg, verbose: bool = True
 ) -> RiskLabels:
-    """Load the cache for these records and parameters, building it (rank 0) when absent."""
+    """The labels of ``records`` for these parameters: each data folder's from its cache
+    (``label_cache``), the missing ones built (rank 0) and saved first."""
     import torch.distributed as dist
 
+    from ea_nav_core.data.label_cache import group_cache_path, label_groups, merge_labels
+
     del model_cfg
-    sources = [r.source for r in records]
     margin = float(getattr(cfg, 'feasible_clearance_m', 0.0))
+    exact = bool(getattr(cfg, 'exact_labels', False))
     fields = {
-        'sources': sources,
         'stride': cfg.label_stride,
         'seed': cfg.seed,
         'max_risk': cfg.max_risk_per_frame,
         'h': timing.horizon,
         'hs': timing.horizon_stride,
-        'exact': bool(getattr(cfg, 'exact_labels', False)),
+        'exact': exact,
     }
-    if margin:  # absent at 0, so caches built before the option existed stay valid
+    if margin:
         fields['feasible_clearance_m'] = margin
-    key = json.dumps(fields, sort_keys=True)
-    digest = hashlib.sha1(key.encode()).hexdigest()[:12]
-    folder = Path(cfg.data[0]) if cfg.data else Path(cfg.out_dir)
-    path = folder / f'risk_labels_{digest}.npz'
+    if exact:
+        from ea_nav_core.data.exact_labels import build_exact_labels as build
+    else:
+        build = build_risk_labels
+    groups = label_groups(records)
+    fallback = Path(cfg.out_dir) / 'label_cache'
+    paths = [group_cache_path(records, g, fields, fallback) for g in groups]
     distributed = dist.is_available() and dist.is_initialized()
     rank = dist.get_rank() if distributed else 0
-    if rank == 0 and not path.exists():
-        if getattr(cfg, 'exact_labels', False):
-            from ea_nav_core.data.exact_labels import build_exact_labels
-
-            build = build_exact_labels
-        else:
-            build = build_risk_labels
-        labels = build(
-            records,
-            timing,
-            cfg.label_stride,
-            cfg.max_risk_per_frame,
-            cfg.seed,
-            progress=verbose and cfg.progress,
-            feasible_clearance_m=margin,
-        )
-        labels.save(path)
+    if rank == 0:
+        built = []
+        for group, path in zip(groups, paths, strict=True):
+            if path.exists():
+                continue
+            labels = build(
+                records[group.start : group.stop],
+                timing,
+                cfg.label_stride,
+                cfg.max_risk_per_frame,
+                cfg.seed,
+                progress=verbose and cfg.progress,
+                feasible_clearance_m=margin,
+                index_offset=group.start,
+                desc=f'{"exact " if exact else ""}risk labels ({group.folder.name})',
+            )
+            labels.save(path)
+            built.append(labels)
         if verbose:
+            frames = sum(lab.info['frames'] for lab in built)
+            seconds = sum(lab.info['seconds'] for lab in built)
             print(
-                f'[ea-nav train] risk labels: {len(labels)} trajectories '
-                f'({labels.n_risk} risk) from {labels.info["frames"]} frames in '
-                f'{labels.info["seconds"]:.0f} s -> {path}'
+                f'[ea-nav train] risk labels: {len(groups) - len(built)} of {len(groups)} data '
+                f'folders from their caches, {len(built)} labelled ({frames} frames in '
+                f'{seconds:.0f} s)'
             )
     if distributed:
         dist.barrier()
-    return RiskLabels.load(path, expected_sources=sources)
+    parts = []
+    for group, path in zip(groups, paths, strict=True):
+        labels = RiskLabels.load(path)
+        if len(labels.sources) != group.stop - group.start:
+            raise ValueError(
+                f'risk label cache {path} holds {len(labels.sources)} episodes, its folder '
+                f'{group.folder} has {group.stop - group.start}; delete the file to rebuild'
+            )
+        parts.append((group.start, labels))
+    return merge_labels(parts, [r.source for r in records])
