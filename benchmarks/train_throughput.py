@@ -11,8 +11,11 @@ Prints, in one run on this machine (the CPU is named in the output):
   cached frozen-encoder features would cost; the training loop does not cache them yet);
 - DAgger: states/s of the expert's label (``sim.expert.expert_plan``: a plan from the state on
   the reusable ``PathPlanner`` field + a 16-step tracked rollout), of a whole DAgger tick
-  (render + policy + label), and one ``Policy.step`` (batch 1) for scale.
-Episodes are generated into a temporary folder (4 short expert episodes); nothing is kept.
+  (render + policy + label), and one ``Policy.step`` (batch 1) for scale;
+- stage 2's labels from the simulator's exact geometry: frames/s when a data folder is labelled
+  and when its cache is found again (``data.label_cache``: what a later run of the chain pays
+  for a folder an earlier run labelled).
+Episodes are generated into temporary folders (4 short expert episodes each); nothing is kept.
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ def main() -> int:
     stages = _stage_rates(cfg, _training_set(cfg), b, n)
     label_rate, policy_rate, render_rate = _dagger_rates(cfg, n)
     dagger_tick = 1.0 / (1.0 / label_rate + 1.0 / policy_rate + 1.0 / render_rate)
+    built, reused = _label_rates(cfg)
 
     rows = [
         ('stage 1 step, batch built from episodes', stages['s1_data'] * b, 'samples/s'),
@@ -77,12 +81,16 @@ def main() -> int:
         ('render 64 x 64 RGB-D', render_rate, 'frames/s'),
         ('Policy.step batch 1 (forward, cached frames)', policy_rate, 'ticks/s'),
         ('DAgger tick (render + policy + label)', dagger_tick, 'states/s'),
+        ('stage 2 exact labels, folder labelled', built, 'frames/s'),
+        ('stage 2 exact labels, folder cache found', reused, 'frames/s'),
     ]
     for name, value, unit in rows:
         print(f'{name:<50s} {value:10.1f} {unit}')
     print(
         f'ratios: stage 2 cached / uncached {stages["s2_cached"] / stages["s2_model"]:.2f}x; '
-        f'stage 1 with batch building / model alone {stages["s1_data"] / stages["s1_model"]:.2f}x'
+        f'stage 1 with batch building / model alone '
+        f'{stages["s1_data"] / stages["s1_model"]:.2f}x; '
+        f'stage 2 labels cached / built {reused / built:.0f}x'
     )
     return 0
 
@@ -98,6 +106,32 @@ def _training_set(cfg):
         generate_episodes(tmp, 4, kinds=('hard',), categories=('turtlebot4',), progress=False)
         records, _ = load_sim_episodes([tmp])
     return TrainingSet(records, model_timing(cfg, records[0].dt_s), hindsight_prob=0.3)
+
+
+def _label_rates(cfg) -> tuple[float, float]:
+    """Frames/s of stage 2's exact labels over 4 gap and curb episodes (label stride 4): built,
+    then found in the folder's cache by a second call."""
+    from ea_nav_core.data.risk_build import cached_risk_labels
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.data.sim_dataset import load_sim_episodes
+    from ea_nav_core.sim.episodes import generate_episodes
+    from ea_nav_core.train.config import TrainConfig
+
+    with tempfile.TemporaryDirectory() as tmp:
+        data = f'{tmp}/episodes'
+        generate_episodes(
+            data, 4, kinds=('gap', 'curb'), categories=('turtlebot4',), progress=False
+        )
+        records, _ = load_sim_episodes([data])
+        timing = model_timing(cfg, records[0].dt_s)
+        tc = TrainConfig(data=[data], out_dir=f'{tmp}/run', stage='finetune', exact_labels=True,
+                         label_stride=4, progress=False)  # fmt: skip
+        rates = []
+        for _ in range(2):
+            t = time.perf_counter()
+            labels = cached_risk_labels(tc, records, timing, cfg, verbose=False)
+            rates.append(len(labels.frame_index()) / (time.perf_counter() - t))
+    return rates[0], rates[1]
 
 
 def _stage_rates(cfg, data, b: int, n: int) -> dict[str, float]:
