@@ -6,6 +6,9 @@
 #   bash scripts/rebuild_shipped.sh [OUT]        # OUT defaults to runs/shipped
 #
 # Every step resumes: run it again after an interruption and it goes on from what is on disk.
+# Stage 2's labels are cached per data folder (ea_nav_core/data/label_cache.py): each run
+# labels only its own expert data and the round it adds; the earlier rounds' folders, listed at
+# the same places, keep the labels the first run that listed them made.
 # Wall time on two CPU cores: about 8-9 hours in all (r4 about 90 min, each later round
 # 45-110 min, the evaluation about 50-80 min). Seeded throughout, but not bit-identical with the
 # shipped file: rounds 5-11 drove through the depth guard as it was on their day
