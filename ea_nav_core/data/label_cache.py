@@ -112,7 +112,7 @@ def merge_labels(parts: list[tuple[int, RiskLabels]], sources: list[str]) -> Ris
     }
     rec = np.concatenate([lab.rec + start for start, lab in parts])
     first = parts[0][1].info
-    info = {k: v for k, v in first.items() if k not in ('frames', 'seconds', 'groups_built')}
+    info = {k: v for k, v in first.items() if k not in ('frames', 'seconds')}
     info['frames'] = int(sum(lab.info.get('frames', 0) for _, lab in parts))
     info['seconds'] = float(sum(lab.info.get('seconds', 0.0) for _, lab in parts))
     info['groups'] = len(parts)
