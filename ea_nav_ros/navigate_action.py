@@ -20,7 +20,13 @@ plain rclpy ``ActionClient``) sees:
   and ``error_msg`` says what happened.
 
 Thread model: the execute callback is a coroutine that awaits a future completed from the
-control tick, so no executor thread is held while a goal runs.
+control tick, so no executor thread is held while a goal runs. A goal becomes the active one
+when it is accepted, not when its execute callback first runs: the server's callbacks are
+reentrant, so a second goal can be accepted before the first one's execute callback has run,
+and the first must still be the one it preempts (a CI run found the first goal left without a
+result that way). The goal is handed to the node in the execute callback, under the server's
+lock, only if nothing (a newer goal, a goal_pose, a cancel) ended it in between; ticks report
+to a goal only once the node has it.
 """
 
 from __future__ import annotations
@@ -66,6 +72,7 @@ class _Active:
     recoveries: int = 0
     was_blocked: bool = False
     cancel_requested: bool = False
+    goal_set: bool = False  # the node has this goal (set in the execute callback)
     finished: bool = False
     notes: list[str] = field(default_factory=list)
 
@@ -94,6 +101,7 @@ class NavigateToPoseServer:
         self._max_linear_speed = max_linear_speed  # callable -> m/s (parameters may change)
         self._lock = threading.Lock()
         self._active: _Active | None = None
+        self._accepted: dict[int, _Active] = {}  # id(handle): execute callback not yet run
         self.finished: list[tuple[str, int, str]] = []  # (status, error_code, error_msg)
         self.server = ActionServer(
             node,
@@ -111,8 +119,10 @@ class NavigateToPoseServer:
         return GoalResponse.ACCEPT  # problems are reported in the result, with a reason
 
     def _on_accepted(self, handle) -> None:
+        active = _Active(handle, Future(executor=self._node.executor))
         with self._lock:
-            old, self._active = self._active, None
+            old, self._active = self._active, active
+            self._accepted[id(handle)] = active
         if old is not None:
             self._finish(old, 'abort', ERROR_UNKNOWN, 'preempted by a newer NavigateToPose goal')
         handle.execute()
@@ -127,16 +137,25 @@ class NavigateToPoseServer:
         return CancelResponse.ACCEPT
 
     async def _execute(self, handle):
-        active = _Active(handle, Future(executor=self._node.executor))
-        pose = handle.request.pose
-        try:
-            line = self._set_goal(pose)
-        except ValueError as exc:
-            self._finish(active, 'abort', ERROR_GOAL_TRANSFORMATION, str(exc))
-            return await active.done
-        self._node.get_logger().info(f'NavigateToPose: {line}')
+        error = line = None
         with self._lock:
-            self._active = active
+            active = self._accepted.pop(id(handle), None)
+            if active is None:  # executed without _on_accepted: the active goal from here
+                active = _Active(handle, Future(executor=self._node.executor))
+                self._active = active
+            if not active.finished and not active.cancel_requested:
+                try:  # under the lock: no newer goal can be accepted between check and set
+                    line = self._set_goal(handle.request.pose)
+                except ValueError as exc:
+                    error = str(exc)
+                else:
+                    active.goal_set = True
+        if error is not None:
+            self._finish(active, 'abort', ERROR_GOAL_TRANSFORMATION, error)
+        elif active.cancel_requested:
+            self._finish(active, 'cancel', ERROR_NONE, 'canceled')
+        elif line is not None:
+            self._node.get_logger().info(f'NavigateToPose: {line}')
         return await active.done
 
     # ------------------------------------------------------------------ from the node
@@ -155,6 +174,8 @@ class NavigateToPoseServer:
             return
         if active.cancel_requested:
             self._finish(active, 'cancel', ERROR_NONE, 'canceled')
+            return
+        if not active.goal_set:  # the node still steers to the previous goal
             return
         if active.start_ns is None:
             active.start_ns = active.last_progress_ns = now_ns
@@ -233,6 +254,7 @@ class NavigateToPoseServer:
     def destroy(self) -> None:
         with self._lock:
             active, self._active = self._active, None
+            self._accepted.clear()
         if active is not None:
             self._finish(active, 'abort', ERROR_UNKNOWN, 'the node is shutting down')
         self.server.destroy()

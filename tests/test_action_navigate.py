@@ -135,6 +135,25 @@ def test_preemption_arrival_and_goal_pose_supersede(untrained):
         assert wait_for(lambda: node.goal_odom == (4.0, 0.0), 2.0)
 
 
+def test_goals_sent_back_to_back_each_get_a_result(untrained):
+    """Two goals sent without waiting for the first's acceptance, twelve times. The server's
+    callbacks are reentrant, so the second can be accepted before the first one's execute
+    callback has run; the first must still end (preempted, or reached if it ran first), never
+    be left without a result (a CI run found it so)."""
+    with navigation(untrained) as (_node, _driver, client, _):
+        for i in range(12):
+            sent = [client.send_goal_async(_goal(0.05 + 0.01 * k, 0.0)) for k in (0, 1)]
+            handles = [_done(f) for f in sent]
+            assert all(h.accepted for h in handles)
+            results = [_done(h.get_result_async()) for h in handles]
+            for r in results:
+                preempted = (
+                    r.status == GoalStatus.STATUS_ABORTED and 'preempted' in r.result.error_msg
+                )
+                assert r.status == GoalStatus.STATUS_SUCCEEDED or preempted, (i, r)
+            assert any(r.status == GoalStatus.STATUS_SUCCEEDED for r in results), i
+
+
 def test_unusable_goal_and_no_progress_abort_with_reasons(untrained):
     params = {'use_tf': False, 'action_abort_timeout': 0.6}
     with navigation(untrained, **params) as (_node, _driver, client, streamer):
