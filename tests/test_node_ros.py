@@ -85,9 +85,15 @@ def test_drives_with_plan_markers_and_speed_limits():
         assert plans and len(plans[-1].poses) == 8 and plans[-1].header.frame_id == 'base_link'
         assert markers and len(markers[-1].markers[0].points) == 8
         assert len(markers[-1].markers[0].colors) == 8
+        # the status goes out on the tick the state changes, but reaches the driver's
+        # subscription through DDS and the executor: wait for it (sensors still streaming)
+        moving = ('driving', 'correcting', 'blocked')
+        end = time.monotonic() + 3.0
+        while driver.last_diagnostic()[3]['state'] not in moving and time.monotonic() < end:
+            driver.stream(0.1)
         _, level, _, values = driver.last_diagnostic()
+        assert values['state'] in moving, values
         assert level == 0 or values['state'] == 'blocked'
-        assert values['state'] in ('driving', 'correcting', 'blocked')
         assert float(values['tick_latency_s']) > 0.0
         assert values['embodiment_m'] == '0.138 0.178 0.192 0.010'
 
