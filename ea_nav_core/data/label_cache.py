@@ -38,6 +38,7 @@ import numpy as np
 
 from ea_nav_core.data.records import EpisodeRecord
 from ea_nav_core.data.risk_labels import RiskLabels
+from ea_nav_core.data.sim_dataset import EPISODE_GLOB
 
 __all__ = ['LabelGroup', 'group_cache_path', 'label_groups', 'merge_labels', 'record_digest']
 
@@ -92,10 +93,7 @@ def group_cache_path(
     digest = hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
     name = f'risk_labels_group_{digest}.npz'
     folder = group.folder
-    episodes = all(
-        Path(r.source).name.startswith('episode_') and Path(r.source).suffix == '.npz'
-        for r in records[group.start : group.stop]
-    )
+    episodes = all(Path(r.source).match(EPISODE_GLOB) for r in records[group.start : group.stop])
     if episodes and folder.is_dir() and os.access(folder, os.W_OK):
         return folder / name
     return Path(fallback_dir) / name

@@ -22,7 +22,9 @@ import numpy as np
 
 from ea_nav_core.data.records import EpisodeRecord
 
-__all__ = ['load_sim_episode', 'load_sim_episodes', 'episode_files']
+__all__ = ['EPISODE_GLOB', 'load_sim_episode', 'load_sim_episodes', 'episode_files']
+
+EPISODE_GLOB = 'episode_*.npz'  # the files of a folder of simulator episodes
 
 _REQUIRED = (
     'rgb',
@@ -45,7 +47,7 @@ def episode_files(root: str | Path) -> list[Path]:
             f'episode directory {root} does not exist; create it with '
             '`ea-nav generate --out DIR ...`'
         )
-    return sorted(root.glob('episode_*.npz'))
+    return sorted(root.glob(EPISODE_GLOB))
 
 
 def _scalar(data, key: str, default=None):
