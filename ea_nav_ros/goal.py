@@ -100,6 +100,32 @@ class GoalTracker:
         :class:`GoalError` (the previous goal stays). With a TF ``tree``, a frame other than
         odom and the base frame that TF connects to either is kept in that frame and placed
         through TF by :meth:`refresh`; a frame TF does not know is refused."""
+        how, where, xy = self._placement(frame, x, y, tree, source)
+        if how == 'tf':
+            self._set_tf_goal(where, xy)
+            return (
+                f'new goal from {source} in {where}: ({xy[0]:.3f}, {xy[1]:.3f}) m in {where}, '
+                'placed through TF every tick'
+            )
+        return self._set(xy, f'{source} in {where}')
+
+    def check_goal_pose(
+        self,
+        frame: str,
+        x: float,
+        y: float,
+        tree: TransformTree | None = None,
+        source: str = 'goal_pose',
+    ) -> None:
+        """Raise the :class:`GoalError` :meth:`from_goal_pose` would raise now, changing
+        nothing (the NavigateToPose server checks a goal before it preempts the running one)."""
+        self._placement(frame, x, y, tree, source)
+
+    def _placement(
+        self, frame: str, x: float, y: float, tree: TransformTree | None, source: str
+    ) -> tuple[str, str, tuple[float, float]]:
+        """('tf', frame, (x, y) in it) or ('odom', frame, (x, y) in odom); GoalError if the
+        goal cannot be used. No side effects."""
         if not (math.isfinite(x) and math.isfinite(y)):
             raise GoalError(f'{source} rejected: pose.position is not finite ({x}, {y})')
         if math.hypot(x, y) > MAX_GOAL_DISTANCE_M:
@@ -114,13 +140,9 @@ class GoalTracker:
             if tree.can_transform(self.odom_frame, frame) or tree.can_transform(
                 self.base_frame, frame
             ):
-                self._set_tf_goal(frame, (x, y))
-                return (
-                    f'new goal from {source} in {frame}: ({x:.3f}, {y:.3f}) m in {frame}, '
-                    'placed through TF every tick'
-                )
+                return 'tf', frame, (float(x), float(y))
         if frame in (ODOM_FRAME, self.odom_frame):
-            return self._set((x, y), f'{source} in {frame}')
+            return 'odom', frame, (float(x), float(y))
         if frame in (*BASE_FRAMES, self.base_frame):
             if self.pose is None:
                 raise GoalError(
@@ -128,7 +150,7 @@ class GoalTracker:
                     f'odometry has arrived on {TOPIC_ODOM} to place it in odom'
                 )
             odom = base_to_odom((x, y), self.pose)
-            return self._set((float(odom[0]), float(odom[1])), f'{source} in {frame}')
+            return 'odom', frame, (float(odom[0]), float(odom[1]))
         if tree is None:
             how = 'TF is off (use_tf false)'
         else:

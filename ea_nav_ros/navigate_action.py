@@ -6,7 +6,10 @@ plain rclpy ``ActionClient``) sees:
 - goal: ``pose`` (PoseStamped, in any frame the node can place: odom, the base frame, or any
   frame TF connects) becomes the node's goal; ``behavior_tree`` is ignored (there is none). A
   goal that cannot be used (not finite, an unknown frame with TF off) is aborted at once with
-  ``error_msg`` saying why.
+  ``error_msg`` saying why, and the goal that was running goes on: it is checked at acceptance,
+  before it preempts anything. (A goal that passes that check and fails when it is set in the
+  execute callback, say because its TF frame vanished in between, has already preempted the
+  running one and is aborted the same way.)
 - feedback on every control tick (the control rate, 10 Hz by default): ``current_pose`` (the
   odometry pose in its odom frame), ``distance_remaining`` [m], ``navigation_time``,
   ``estimated_time_remaining`` (distance / max_linear_speed, a lower bound),
@@ -73,13 +76,16 @@ class _Active:
     was_blocked: bool = False
     cancel_requested: bool = False
     goal_set: bool = False  # the node has this goal (set in the execute callback)
+    refused: str | None = None  # why the goal cannot be used (checked at acceptance)
     finished: bool = False
     notes: list[str] = field(default_factory=list)
 
 
 class NavigateToPoseServer:
     """The action server. ``set_goal(pose_stamped) -> log line`` (raises ValueError when the
-    goal cannot be used) and ``clear_goal()`` are the node's; both take the node's lock."""
+    goal cannot be used), ``check_goal(pose_stamped)`` (raises the same ValueError, changes
+    nothing; None: no check before preempting) and ``clear_goal()`` are the node's; all take
+    the node's lock."""
 
     def __init__(
         self,
@@ -88,6 +94,7 @@ class NavigateToPoseServer:
         *,
         set_goal,
         clear_goal,
+        check_goal=None,
         abort_timeout_s: float,
         max_linear_speed,
         callback_group=None,
@@ -96,7 +103,7 @@ class NavigateToPoseServer:
 
         self._node = node
         self._action = NavigateToPose
-        self._set_goal, self._clear_goal = set_goal, clear_goal
+        self._set_goal, self._clear_goal, self._check_goal = set_goal, clear_goal, check_goal
         self.abort_timeout_s = float(abort_timeout_s)
         self._max_linear_speed = max_linear_speed  # callable -> m/s (parameters may change)
         self._lock = threading.Lock()
@@ -120,9 +127,16 @@ class NavigateToPoseServer:
 
     def _on_accepted(self, handle) -> None:
         active = _Active(handle, Future(executor=self._node.executor))
+        if self._check_goal is not None:
+            try:
+                self._check_goal(handle.request.pose)
+            except ValueError as exc:
+                active.refused = str(exc)
         with self._lock:
-            old, self._active = self._active, active
             self._accepted[id(handle)] = active
+            old = None
+            if active.refused is None:  # a goal that cannot be used preempts nothing
+                old, self._active = self._active, active
         if old is not None:
             self._finish(old, 'abort', ERROR_UNKNOWN, 'preempted by a newer NavigateToPose goal')
         handle.execute()
@@ -143,7 +157,9 @@ class NavigateToPoseServer:
             if active is None:  # executed without _on_accepted: the active goal from here
                 active = _Active(handle, Future(executor=self._node.executor))
                 self._active = active
-            if not active.finished and not active.cancel_requested:
+            if active.refused is not None:
+                error = active.refused
+            elif not active.finished and not active.cancel_requested:
                 try:  # under the lock: no newer goal can be accepted between check and set
                     line = self._set_goal(handle.request.pose)
                 except ValueError as exc:

@@ -53,6 +53,7 @@ class RobotWiring:
                 self,
                 self._robot.action_name,
                 set_goal=self._action_set_goal,
+                check_goal=self._action_check_goal,
                 clear_goal=self.clear_goal,
                 abort_timeout_s=self._robot.action_abort_timeout,
                 max_linear_speed=lambda: self._settings.max_linear_speed,
@@ -68,6 +69,14 @@ class RobotWiring:
             )
             self._new_goal_locked(line)
         return line
+
+    def _action_check_goal(self, pose: PoseStamped) -> None:
+        """GoalError (a ValueError) if ``_action_set_goal`` would refuse ``pose`` now."""
+        x, y = float(pose.pose.position.x), float(pose.pose.position.y)
+        with self._lock:
+            self._goal.check_goal_pose(
+                pose.header.frame_id, x, y, self._goal_tf_tree(), source='NavigateToPose'
+            )
 
     def _goal_tf_tree(self) -> TransformTree | None:
         """The TF tree goals in other frames are placed with; None with use_tf false."""

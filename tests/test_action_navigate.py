@@ -155,15 +155,22 @@ def test_goals_sent_back_to_back_each_get_a_result(untrained):
 
 
 def test_unusable_goal_and_no_progress_abort_with_reasons(untrained):
+    """A goal that cannot be used is aborted with its reason and leaves the running goal
+    alone (it once preempted it first); the running one then aborts for lack of progress."""
     params = {'use_tf': False, 'action_abort_timeout': 0.6}
-    with navigation(untrained, **params) as (_node, _driver, client, streamer):
+    with navigation(untrained, **params) as (node, _driver, client, streamer):
+        handle = _send(client, _goal(3.0, 0.0))
+        running = handle.get_result_async()
+        assert wait_for(lambda: node.goal_odom == (3.0, 0.0), 2.0)
         bad = _done(_send(client, _goal(1.0, 0.0, frame='map')).get_result_async())
         assert bad.status == GoalStatus.STATUS_ABORTED
         assert bad.result.error_code == ERROR_GOAL_TRANSFORMATION
         assert 'map' in bad.result.error_msg and 'TF is off' in bad.result.error_msg
-        handle = _send(client, _goal(3.0, 0.0))
+        time.sleep(0.3)
+        assert not running.done(), 'the unusable goal ended the running one'
+        assert node.goal_odom == (3.0, 0.0)
         streamer.depth = False  # depth goes stale: the robot cannot go on
-        result = _done(handle.get_result_async())
+        result = _done(running)
         assert result.status == GoalStatus.STATUS_ABORTED
         assert 'no progress' in result.result.error_msg
         assert 'camera/depth/image_rect_raw' in result.result.error_msg

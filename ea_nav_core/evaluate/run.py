@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ea_nav_core.data.sim_dataset import EPISODE_GLOB
 from ea_nav_core.evaluate.config import EvalConfig
 from ea_nav_core.evaluate.report import write_markdown
 
@@ -35,9 +36,9 @@ def training_world_seeds(dirs: list[str]) -> set[int]:
     nothing without a word."""
     seeds: set[int] = set()
     for d in dirs:
-        paths = sorted(Path(d).glob('episode_*.npz'))
+        paths = sorted(Path(d).glob(EPISODE_GLOB))
         if not paths:
-            what = 'does not exist' if not Path(d).exists() else 'holds no episode_*.npz files'
+            what = 'does not exist' if not Path(d).exists() else f'holds no {EPISODE_GLOB} files'
             raise ValueError(
                 f'train_data: {d} {what}; pass the episode folders the model was trained on '
                 '(an ea-nav rebuild keeps them under OUT/data/, e.g. OUT/data/expert)'

@@ -41,6 +41,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ea_nav_core.atomic_files import atomic_path, write_text_atomic
+from ea_nav_core.data.sim_dataset import EPISODE_GLOB
 
 __all__ = ['RebuildConfig', 'rebuild']
 
@@ -206,7 +207,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
     (out / 'rebuild_config.json').write_text(json.dumps(asdict(cfg), indent=2) + '\n')
     expert = out / 'data' / 'expert'
     t0 = time.perf_counter()
-    had = len(list(expert.glob('episode_*.npz'))) >= cfg.expert_episodes
+    had = len(list(expert.glob(EPISODE_GLOB))) >= cfg.expert_episodes
     _episodes(cfg, expert, cfg.expert_episodes, 100 + cfg.seed, cfg.random_heading_prob)
     _log(out, 'data', {'episodes': cfg.expert_episodes, 'wall_s': time.perf_counter() - t0},
          did_work=not had)  # fmt: skip
@@ -228,8 +229,8 @@ def rebuild(cfg: RebuildConfig) -> Path:
              did_work=not had)  # fmt: skip
 
     for d in cfg.extra_data:
-        if not any(Path(d).glob('episode_*.npz')):
-            raise FileNotFoundError(f'extra_data {d!r} holds no episode_*.npz')
+        if not any(Path(d).glob(EPISODE_GLOB)):
+            raise FileNotFoundError(f'extra_data {d!r} holds no {EPISODE_GLOB}')
     data = [str(expert), *cfg.extra_data]
     for r in range(cfg.first_round if cfg.init_checkpoint else 1, cfg.dagger_rounds + 1):
         t0 = time.perf_counter()
