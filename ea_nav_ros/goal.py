@@ -100,7 +100,7 @@ class GoalTracker:
         :class:`GoalError` (the previous goal stays). With a TF ``tree``, a frame other than
         odom and the base frame that TF connects to either is kept in that frame and placed
         through TF by :meth:`refresh`; a frame TF does not know is refused."""
-        how, where, xy = self._placement(frame, x, y, tree, source)
+        how, where, xy = self.placement(frame, x, y, tree, source)
         if how == 'tf':
             self._set_tf_goal(where, xy)
             return (
@@ -109,23 +109,18 @@ class GoalTracker:
             )
         return self._set(xy, f'{source} in {where}')
 
-    def check_goal_pose(
+    def placement(
         self,
         frame: str,
         x: float,
         y: float,
         tree: TransformTree | None = None,
         source: str = 'goal_pose',
-    ) -> None:
-        """Raise the :class:`GoalError` :meth:`from_goal_pose` would raise now, changing
-        nothing (the NavigateToPose server checks a goal before it preempts the running one)."""
-        self._placement(frame, x, y, tree, source)
-
-    def _placement(
-        self, frame: str, x: float, y: float, tree: TransformTree | None, source: str
     ) -> tuple[str, str, tuple[float, float]]:
-        """('tf', frame, (x, y) in it) or ('odom', frame, (x, y) in odom); GoalError if the
-        goal cannot be used. No side effects."""
+        """Where :meth:`from_goal_pose` would put the goal, changing nothing: ('tf', frame,
+        (x, y) in it) or ('odom', frame, (x, y) in odom); the same :class:`GoalError` when it
+        cannot be used (the NavigateToPose server checks a goal with it before it preempts the
+        running one)."""
         if not (math.isfinite(x) and math.isfinite(y)):
             raise GoalError(f'{source} rejected: pose.position is not finite ({x}, {y})')
         if math.hypot(x, y) > MAX_GOAL_DISTANCE_M:

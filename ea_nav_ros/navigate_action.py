@@ -84,8 +84,7 @@ class _Active:
 class NavigateToPoseServer:
     """The action server. ``set_goal(pose_stamped) -> log line`` (raises ValueError when the
     goal cannot be used), ``check_goal(pose_stamped)`` (raises the same ValueError, changes
-    nothing; None: no check before preempting) and ``clear_goal()`` are the node's; all take
-    the node's lock."""
+    nothing) and ``clear_goal()`` are the node's; all take the node's lock."""
 
     def __init__(
         self,
@@ -94,7 +93,7 @@ class NavigateToPoseServer:
         *,
         set_goal,
         clear_goal,
-        check_goal=None,
+        check_goal,
         abort_timeout_s: float,
         max_linear_speed,
         callback_group=None,
@@ -127,11 +126,10 @@ class NavigateToPoseServer:
 
     def _on_accepted(self, handle) -> None:
         active = _Active(handle, Future(executor=self._node.executor))
-        if self._check_goal is not None:
-            try:
-                self._check_goal(handle.request.pose)
-            except ValueError as exc:
-                active.refused = str(exc)
+        try:
+            self._check_goal(handle.request.pose)
+        except ValueError as exc:
+            active.refused = str(exc)
         with self._lock:
             self._accepted[id(handle)] = active
             old = None

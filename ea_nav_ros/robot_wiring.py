@@ -74,7 +74,7 @@ class RobotWiring:
         """GoalError (a ValueError) if ``_action_set_goal`` would refuse ``pose`` now."""
         x, y = float(pose.pose.position.x), float(pose.pose.position.y)
         with self._lock:
-            self._goal.check_goal_pose(
+            self._goal.placement(
                 pose.header.frame_id, x, y, self._goal_tf_tree(), source='NavigateToPose'
             )
 

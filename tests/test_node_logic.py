@@ -247,14 +247,14 @@ def test_a_base_frame_goal_needs_odometry_first():
 def test_checking_a_goal_raises_what_setting_it_would_and_changes_nothing():
     goals = GoalTracker()
     with pytest.raises(GoalError, match='no odometry has arrived on odom'):
-        goals.check_goal_pose('base_link', 1.0, 0.0)
+        goals.placement('base_link', 1.0, 0.0)
     goals.on_pose((1.0, 0.0, math.pi / 2), 'odom', 'base_link', None)
     goals.from_goal_pose('odom', 4.0, 5.0)
     for frame, x, match in (('map', 0.0, "unknown frame 'map'"), ('odom', math.inf, 'finite')):
         with pytest.raises(GoalError, match=match):
-            goals.check_goal_pose(frame, x, 0.0)
-    goals.check_goal_pose('base_link', 1.0, 0.0)  # usable: no error
-    goals.check_goal_pose('odom', 1.0, 2.0)
+            goals.placement(frame, x, 0.0)
+    goals.placement('base_link', 1.0, 0.0)  # usable: no error
+    goals.placement('odom', 1.0, 2.0)
     assert goals.goal_odom == (4.0, 5.0)  # a check never sets the goal
     goals.from_goal_pose('base_link', 1.0, 0.0)  # what the check accepted is set as before
     np.testing.assert_allclose(goals.goal_odom, (1.0, 1.0), atol=1e-12)
