@@ -178,6 +178,15 @@ def test_episode_spec_random_heading_only_when_asked():
     assert len({round(s.start_yaw_rad, 6) for s in turned}) == 5
 
 
+def test_episode_spec_pairs_draw_kind_and_body_together():
+    pairs = (('curb', 'go2'), ('gap', 'turtlebot4'))
+    specs = [episode_spec(0, i, ('easy',), ('person',), pairs=pairs) for i in range(24)]
+    drawn = {(s.kind, s.body.name) for s in specs}
+    assert drawn == set(pairs)  # never easy or a person, never curb with a TurtleBot 4
+    # without pairs the same call draws from kinds x categories as before
+    assert episode_spec(0, 3, ('easy',), ('person',)).kind == 'easy'
+
+
 def test_embodiment_of_records_is_used_for_exact_labels():
     wall = np.array([[1.5, 0.0, 0.5, 0.1, 1.0, 0.5, 0.0, 0.0]], np.float32)
     rec = _record(obstacles=wall)

@@ -38,9 +38,22 @@ def test_rebuild_runs_every_step_and_resumes(tmp_path):
     assert rebuild(cfg) == final and final.read_bytes() == before
 
 
+def test_rebuild_refuses_a_wrong_pair_before_any_work(tmp_path):
+    from ea_nav_core.train.rebuild import parse_pairs
+
+    assert parse_pairs(['curb:go2', 'gap:scaled_robot']) == (
+        ('curb', 'go2'),
+        ('gap', 'scaled_robot'),
+    )
+    for wrong in ('curb', 'curb:robot_dog', 'stairs:go2'):
+        with pytest.raises(ValueError, match=wrong):
+            rebuild(RebuildConfig(out_dir=str(tmp_path / 'r'), dagger_pairs=[wrong]))
+    assert not (tmp_path / 'r').exists()
+
+
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
-    checkpoint, with their own bodies, the round BC's own peak lr and the rollouts' controller
+    checkpoint, with their own world-body pairs, the round BC's own peak lr and the rollouts' controller
     (the depth guard, the correction gate and the look-around on), and the earlier run's round
     data joined by ``extra_data``."""
     base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
@@ -53,6 +66,7 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
         init_checkpoint=str(first),
         first_round=2,
         dagger_robots=['go2'],
+        dagger_pairs=['overhang:turtlebot4'],  # takes the place of kinds x robots
         dagger_lr_max=2e-4,
         dagger_guard=True,
         dagger_correction=True,
@@ -72,6 +86,7 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
     assert stage2_cfg['data'] == round_cfg['data']
     ep = np.load(tmp_path / 'b' / 'data' / 'dagger_2' / 'episode_00000.npz')
     assert float(ep['beta']) == 0.25
+    assert (str(ep['world_kind']), str(ep['category'])) == ('overhang', 'turtlebot4')
     assert bool(ep['guard']) and bool(ep['use_correction']) and bool(ep['start_scan'])
     first_round = np.load(tmp_path / 'a' / 'data' / 'dagger_1' / 'episode_00000.npz')
     assert not bool(first_round['guard']) and not bool(first_round['use_correction'])

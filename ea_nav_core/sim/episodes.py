@@ -70,17 +70,29 @@ class EpisodeSpec:
 
 
 def episode_spec(
-    seed: int, index: int, kinds, categories, max_tries: int = 10, random_heading_prob: float = 0.0
+    seed: int,
+    index: int,
+    kinds,
+    categories,
+    max_tries: int = 10,
+    random_heading_prob: float = 0.0,
+    pairs=(),
 ) -> EpisodeSpec:
     """Kind, world seed and randomised body of episode ``index``; retries worlds without a path.
 
-    With probability ``random_heading_prob`` the start heading is uniform in [-pi, pi) instead of
+    Kind and category are drawn independently from ``kinds`` and ``categories``, or, when
+    ``pairs`` (``(kind, category)`` tuples) is given, together as one pair of it: a mix can then
+    put a body in the world kind where its size decides the route. With probability ``random_heading_prob`` the start heading is uniform in [-pi, pi) instead of
     the world's (roughly towards the goal): the expert then shows turning on the spot and
     choosing a way from any heading. 0 draws nothing extra (older data sets stay the same).
     """
     rng = np.random.default_rng([int(seed), int(index)])
-    kind = kinds[int(rng.integers(len(kinds)))]
-    body = sample_body(categories[int(rng.integers(len(categories)))], rng)
+    if pairs:
+        kind, category = pairs[int(rng.integers(len(pairs)))]
+    else:
+        kind = kinds[int(rng.integers(len(kinds)))]
+        category = categories[int(rng.integers(len(categories)))]
+    body = sample_body(category, rng)
     world_seed = int(rng.integers(2**31 - 1))
     for _ in range(max_tries):
         world = make_world(kind, world_seed)

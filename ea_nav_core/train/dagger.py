@@ -168,10 +168,12 @@ def generate_dagger_round(
     guard: bool = False,
     use_correction: bool = False,
     start_scan: bool = False,
+    pairs=(),
 ) -> dict:
     """Write ``n`` DAgger episodes of the policy in ``checkpoint`` to ``out_dir``.
 
-    Episode i draws its world and body from (``seed``, i) as ``sim.episodes`` does; ``beta``:
+    Episode i draws its world and body from (``seed``, i) as ``sim.episodes`` does (from
+    ``pairs`` of (kind, category) when given, ``episode_spec``); ``beta``:
     probability of executing the expert's command at a tick; ``guard``, ``use_correction``,
     ``start_scan``: the controller the policy drives through (module docstring). Returns counts.
     """
@@ -188,7 +190,9 @@ def generate_dagger_round(
     jobs = [
         (
             paths[i],
-            episode_spec(seed, i, kinds, categories, random_heading_prob=random_heading_prob),
+            episode_spec(
+                seed, i, kinds, categories, random_heading_prob=random_heading_prob, pairs=pairs
+            ),
             beta,
             image_size,
             seed * 100_003 + i,

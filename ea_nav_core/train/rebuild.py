@@ -43,7 +43,7 @@ from pathlib import Path
 from ea_nav_core.atomic_files import atomic_path, write_text_atomic
 from ea_nav_core.data.sim_dataset import EPISODE_GLOB
 
-__all__ = ['RebuildConfig', 'rebuild']
+__all__ = ['RebuildConfig', 'parse_pairs', 'rebuild']
 
 ROBOT_MIX = ('scaled_robot', 'scaled_robot', 'scaled_robot', 'turtlebot4', 'go2',
              'turtlebot3_burger')  # fmt: skip
@@ -83,6 +83,10 @@ class RebuildConfig:
     dagger_kinds: list[str] = field(default_factory=lambda: list(KIND_MIX))
     # bodies the DAgger rollouts draw from (default: the expert data's mix)
     dagger_robots: list[str] = field(default_factory=lambda: list(ROBOT_MIX))
+    # 'kind:robot' pairs the DAgger rollouts draw from instead of dagger_kinds x dagger_robots
+    # (each rollout one pair, a pair listed twice drawn twice as often): puts a body in the
+    # world where its size decides the route ('curb:go2' climbs, 'curb:turtlebot4' goes round)
+    dagger_pairs: list[str] = field(default_factory=list)
     # the controller DAgger rollouts drive through: the node's depth guard after each decision,
     # the correction gate (train.dagger). Both off for rounds 1-4 of the shipped checkpoint
     dagger_guard: bool = False
@@ -184,6 +188,24 @@ def _episodes(cfg: RebuildConfig, folder: Path, n: int, seed: int, heading_prob:
     )
 
 
+def parse_pairs(pairs: list[str]) -> tuple[tuple[str, str], ...]:
+    """``dagger_pairs`` entries 'kind:robot' as (kind, robot) tuples; a ValueError names the
+    entry that is not one (unknown kind or robot, no colon)."""
+    from ea_nav_core.sim.catalogue import CATEGORIES, SCALED_ROBOT
+    from ea_nav_core.sim.worlds import WORLD_KINDS
+
+    out = []
+    for entry in pairs:
+        kind, sep, robot = entry.partition(':')
+        if not sep or kind not in WORLD_KINDS or robot not in (*CATEGORIES, SCALED_ROBOT):
+            raise ValueError(
+                f'dagger_pairs entry {entry!r} is not kind:robot with kind in '
+                f'{sorted(WORLD_KINDS)} and robot in {sorted((*CATEGORIES, SCALED_ROBOT))}'
+            )
+        out.append((kind, robot))
+    return tuple(out)
+
+
 def _default_tau(path: Path, why: str) -> tuple[float, str]:
     """Store the policy's default tau in ``path`` when the sweep cannot choose one."""
     from ea_nav_core.model.checkpoint import load_checkpoint, read_metadata, save_checkpoint
@@ -202,6 +224,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
     """Run (or resume) every step; returns the final checkpoint's path."""
     from ea_nav_core.train.dagger import generate_dagger_round
 
+    pairs = parse_pairs(cfg.dagger_pairs)  # a wrong entry fails here, before any work
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'rebuild_config.json').write_text(json.dumps(asdict(cfg), indent=2) + '\n')
@@ -249,6 +272,7 @@ def rebuild(cfg: RebuildConfig) -> Path:
             guard=cfg.dagger_guard,
             use_correction=cfg.dagger_correction,
             start_scan=cfg.dagger_scan,
+            pairs=pairs,
         )
         data.append(str(round_dir))
         had = _trained(out / f'dagger_{r}') and counts['new'] == 0
