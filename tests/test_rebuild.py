@@ -53,9 +53,9 @@ def test_rebuild_refuses_a_wrong_pair_before_any_work(tmp_path):
 
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
-    checkpoint, with their own world-body pairs, the round BC's own peak lr and the rollouts' controller
-    (the depth guard, the correction gate and the look-around on), and the earlier run's round
-    data joined by ``extra_data``."""
+    checkpoint, with their own world-body pairs, the round BC's own peak lr and the rollouts'
+    controller (the depth guard, the correction gate and the look-around on), and the earlier
+    run's round data joined by ``extra_data``."""
     base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
                 dagger_steps=2, stage2_steps=2, label_stride=12, val_episodes=1, batch_size=4,
                 progress=False)  # fmt: skip

@@ -82,9 +82,10 @@ def episode_spec(
 
     Kind and category are drawn independently from ``kinds`` and ``categories``, or, when
     ``pairs`` (``(kind, category)`` tuples) is given, together as one pair of it: a mix can then
-    put a body in the world kind where its size decides the route. With probability ``random_heading_prob`` the start heading is uniform in [-pi, pi) instead of
-    the world's (roughly towards the goal): the expert then shows turning on the spot and
-    choosing a way from any heading. 0 draws nothing extra (older data sets stay the same).
+    put a body in the world kind where its size decides the route. With probability
+    ``random_heading_prob`` the start heading is uniform in [-pi, pi) instead of the world's
+    (roughly towards the goal): the expert then shows turning on the spot and choosing a way
+    from any heading. 0 draws nothing extra (older data sets stay the same).
     """
     rng = np.random.default_rng([int(seed), int(index)])
     if pairs:
