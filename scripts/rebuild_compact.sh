@@ -21,16 +21,16 @@ export OMP_WAIT_POLICY=PASSIVE
 THREADS=${THREADS:-2}
 ea() { .venv/bin/ea-nav "$@"; }
 
-ea rebuild --out-dir "$OUT/a" --workers 2 --threads "$THREADS" --dagger-rounds 2 --dagger-episodes 200 \
-  --dagger-steps 800 --stage2-steps 800 \
+ea rebuild --out-dir "$OUT/a" --workers 2 --threads "$THREADS" \
+  --dagger-rounds 2 --dagger-episodes 200 --dagger-steps 800 --stage2-steps 800 \
   --dagger-kinds indoor indoor gap overhang curb hard gap overhang
 
 mkdir -p "$OUT/b/data"
 for d in expert val; do
   [ -e "$OUT/b/data/$d" ] || cp -al "$OUT/a/data/$d" "$OUT/b/data/$d"
 done
-ea rebuild --out-dir "$OUT/b" --workers 2 --threads "$THREADS" --label-stride 4 --dagger-lr-max 5e-4 \
-  --dagger-guard --dagger-correction --dagger-scan \
+ea rebuild --out-dir "$OUT/b" --workers 2 --threads "$THREADS" \
+  --label-stride 4 --dagger-lr-max 5e-4 --dagger-guard --dagger-correction --dagger-scan \
   --init-checkpoint "$OUT/a/model.safetensors" --first-round 3 \
   --dagger-rounds 4 --dagger-episodes 150 --dagger-steps 1000 --stage2-steps 1500 \
   --dagger-kinds gap gap gap overhang curb indoor hard \
