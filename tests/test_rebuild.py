@@ -51,6 +51,22 @@ def test_rebuild_refuses_a_wrong_pair_before_any_work(tmp_path):
     assert not (tmp_path / 'r').exists()
 
 
+@pytest.mark.parametrize(
+    ('field', 'value', 'named'),
+    [
+        ('dagger_kinds', ['gap', 'stairs'], 'stairs'),
+        ('dagger_robots', ['go2', 'robot_dog'], 'robot_dog'),
+        ('dagger_kinds', [], 'dagger_kinds is empty'),
+    ],
+)
+def test_rebuild_refuses_an_unknown_kind_or_robot_before_any_work(tmp_path, field, value, named):
+    """A typo in the rollouts' mix used to surface only when a rollout drew it."""
+    with pytest.raises(ValueError, match=named) as err:
+        rebuild(RebuildConfig(out_dir=str(tmp_path / 'r'), **{field: value}))
+    assert field in str(err.value)
+    assert not (tmp_path / 'r').exists()
+
+
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
     checkpoint, with their own world-body pairs, the round BC's own peak lr and the rollouts'

@@ -206,6 +206,24 @@ def parse_pairs(pairs: list[str]) -> tuple[tuple[str, str], ...]:
     return tuple(out)
 
 
+def check_mix(kinds: list[str], robots: list[str]) -> None:
+    """A ValueError naming ``dagger_kinds`` or ``dagger_robots`` and the entry that is not a
+    world kind or a body category (or the list if it is empty), so that a typo fails before
+    any work rather than at the first rollout that draws it, hours into a run."""
+    from ea_nav_core.sim.catalogue import CATEGORIES, SCALED_ROBOT
+    from ea_nav_core.sim.worlds import WORLD_KINDS
+
+    for name, values, known in (
+        ('dagger_kinds', kinds, tuple(WORLD_KINDS)),
+        ('dagger_robots', robots, (*CATEGORIES, SCALED_ROBOT)),
+    ):
+        if not values:
+            raise ValueError(f'{name} is empty; give at least one of {sorted(known)}')
+        wrong = [v for v in values if v not in known]
+        if wrong:
+            raise ValueError(f'{name}: {wrong} not in {sorted(known)}')
+
+
 def _default_tau(path: Path, why: str) -> tuple[float, str]:
     """Store the policy's default tau in ``path`` when the sweep cannot choose one."""
     from ea_nav_core.model.checkpoint import load_checkpoint, read_metadata, save_checkpoint
@@ -225,6 +243,8 @@ def rebuild(cfg: RebuildConfig) -> Path:
     from ea_nav_core.train.dagger import generate_dagger_round
 
     pairs = parse_pairs(cfg.dagger_pairs)  # a wrong entry fails here, before any work
+    if not pairs and cfg.dagger_rounds:
+        check_mix(cfg.dagger_kinds, cfg.dagger_robots)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'rebuild_config.json').write_text(json.dumps(asdict(cfg), indent=2) + '\n')
