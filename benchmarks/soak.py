@@ -188,6 +188,8 @@ def soak(sim_minutes: float, fault_every_s: float, rtf: float, seed: int) -> dic
     from rclpy.executors import MultiThreadedExecutor
     from rclpy.node import Node
 
+    from ea_nav_ros.spinning import SpinThread
+
     remaps = []
     for topic in SENSORS:
         remaps += ['-r', f'{topic}:=soak/{topic}']
@@ -216,8 +218,7 @@ def soak(sim_minutes: float, fault_every_s: float, rtf: float, seed: int) -> dic
     relay = Relay(node)
     executor = MultiThreadedExecutor(num_threads=3, context=context)
     executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    spinner = SpinThread(executor).start()
     result: dict = {'faults': defaultdict(lambda: [0, 0, 0.0, 0])}
     try:
         deadline = time.monotonic() + 120.0
@@ -284,7 +285,7 @@ def soak(sim_minutes: float, fault_every_s: float, rtf: float, seed: int) -> dic
                 proc.wait(10.0)
             except subprocess.TimeoutExpired:
                 proc.kill()
-        executor.shutdown(timeout_sec=2.0)
+        spinner.close()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
 

@@ -62,6 +62,7 @@ from ea_nav_ros.params import embodiment_parameters
 from ea_nav_ros.qos import LATCHED, QUIET_SUB
 from ea_nav_ros.sim_bridge import SimBridge
 from ea_nav_ros.sim_rig import DEFAULT_RIG, episode_metadata, robot_with_body
+from ea_nav_ros.spinning import SpinThread, shutdown_executor
 from ea_nav_ros.startup import checkpoint_is_untrained
 from msg_adapters import odometry_to_pose2d, stamp_to_ns, topics
 from msg_adapters.bags import BAG_EPOCH_NS, BagWriter
@@ -221,7 +222,7 @@ class _Session:
         rclpy.init(context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.nodes: list[Node] = []
-        self._spinner: threading.Thread | None = None
+        self._spinner: SpinThread | None = None
 
     def add(self, node: Node) -> Node:
         self.nodes.append(node)
@@ -230,17 +231,13 @@ class _Session:
     def spin(self) -> None:
         for node in self.nodes:
             self.executor.add_node(node)
-        self._spinner = threading.Thread(target=self.executor.spin, daemon=True)
-        self._spinner.start()
+        self._spinner = SpinThread(self.executor).start()
 
     def close(self) -> None:
         nodes = self.nodes[::-1]
-        for node in nodes:
-            self.executor.remove_node(node)  # no callback may start on a node being destroyed
-        time.sleep(0.1)
-        self.executor.shutdown(timeout_sec=2.0)
         if self._spinner is not None:
-            self._spinner.join(timeout=2.0)
+            self._spinner.stop()  # the spin loop ends first (SpinThread)
+        shutdown_executor(self.executor)  # and waits for callbacks already dispatched
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)

@@ -70,7 +70,7 @@ from rosgraph_msgs.msg import Clock
 from ea_nav_ros.cdr import CdrError, cdr_to_rclpy, rclpy_message_class
 from ea_nav_ros.node import EANavNode
 from ea_nav_ros.qos import QUIET_PUB, QUIET_SUB
-from ea_nav_ros.spinning import shutdown_executor, wait_until
+from ea_nav_ros.spinning import SpinThread, wait_until
 from ea_nav_ros.startup import StartupError
 from msg_adapters import bag_topics, ns_to_stamp, topics
 from msg_adapters.bags import (
@@ -385,7 +385,7 @@ class _Session:
         self.ea_nav: EANavNode | None = None
         self.driver: _Driver | None = None
         self._executors: list = []
-        self._threads: list[threading.Thread] = []
+        self._spinners: list[SpinThread] = []
 
     def start_node(self, policy, cli_args: list[str]) -> EANavNode:
         """Create the ea_nav node (not spinning yet: its timer waits for /clock anyway)."""
@@ -413,21 +413,17 @@ class _Session:
         driver_executor.add_node(self.driver.node)
         self._executors = [node_executor, driver_executor]
         for executor in self._executors:
-            thread = threading.Thread(target=executor.spin, daemon=True)
-            thread.start()
-            self._threads.append(thread)
+            self._spinners.append(SpinThread(executor).start())
         _wait_for_graph(self.ea_nav, self.driver)
 
     def close(self) -> list:
         """Stop the node, shut everything down; returns what the driver recorded."""
         if self.ea_nav is not None:
             self.ea_nav.stop()
-        for executor in self._executors:
-            executor.shutdown(timeout_sec=2.0)
-        for thread in self._threads:
-            thread.join(timeout=2.0)
-        for executor in self._executors:
-            shutdown_executor(executor)
+        for spinner in self._spinners:
+            spinner.stop()  # every spin loop ends before any executor is shut down
+        for spinner in self._spinners:
+            spinner.close()
         recorded = list(self.driver.recorded) if self.driver is not None else []
         if self.driver is not None:
             self.driver.node.destroy_node()

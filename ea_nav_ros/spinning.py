@@ -7,15 +7,18 @@ the demo, so that every one of them ends the same way.
 
 from __future__ import annotations
 
+import gc
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 __all__ = [
+    'SpinThread',
     'TimerGate',
     'raise_keyboard_interrupt',
     'shutdown_executor',
@@ -23,6 +26,9 @@ __all__ = [
     'startup_failed',
     'wait_until',
 ]
+
+# what Python says of an rclpy callback taken by an executor and never run
+_DROPPED_HANDLER = r"coroutine 'Executor\._make_handler\.<locals>\.handler' was never awaited"
 
 
 def shutdown_executor(executor, timeout_s: float = 2.0) -> bool:
@@ -33,16 +39,24 @@ def shutdown_executor(executor, timeout_s: float = 2.0) -> bool:
     its private thread pool's workers are joined here, for at most ``timeout_s`` [s] in all, so
     that a hung callback (a model that never returns) cannot hang the shutdown. Returns False
     when a worker was still busy then.
+
+    Callbacks the executor had taken but not run are dropped with it; Python would warn for
+    each at garbage collection ("coroutine ... handler was never awaited"), which is expected
+    at a shutdown, so they are collected here with that one warning silenced.
     """
-    executor.shutdown(timeout_sec=timeout_s)
-    pool = getattr(executor, '_executor', None)
-    if pool is None:
-        return True
-    pool.shutdown(wait=False, cancel_futures=True)
-    deadline = time.monotonic() + timeout_s
-    for thread in list(getattr(pool, '_threads', ())):
-        thread.join(max(0.0, deadline - time.monotonic()))
-    return not any(t.is_alive() for t in getattr(pool, '_threads', ()))
+    with warnings.catch_warnings():
+        warnings.filterwarnings('ignore', message=_DROPPED_HANDLER, category=RuntimeWarning)
+        executor.shutdown(timeout_sec=timeout_s)
+        pool = getattr(executor, '_executor', None)
+        idle = True
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+            deadline = time.monotonic() + timeout_s
+            for thread in list(getattr(pool, '_threads', ())):
+                thread.join(max(0.0, deadline - time.monotonic()))
+            idle = not any(t.is_alive() for t in getattr(pool, '_threads', ()))
+        gc.collect()
+    return idle
 
 
 def spin(
@@ -77,6 +91,53 @@ def spin(
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+class SpinThread:
+    """An executor spun on a daemon thread until :meth:`close`, which ends the spinning before
+    it shuts the executor down.
+
+    rclpy 7.1's ``Executor.shutdown`` destroys the executor's own guard conditions at once, and
+    ``Executor.spin`` running on another thread then fails while it builds or waits on its wait set
+    (``InvalidHandle: cannot use Destroyable``, or ``AttributeError: 'NoneType' object has no
+    attribute 'handle'``; measured: 23 of 300 start/shutdown cycles). Here the thread calls
+    ``spin_once(timeout_sec=poll_s)`` until told to stop, as :func:`spin` does, so the shutdown
+    always happens after the thread has left the executor; a stop is seen within ``poll_s`` [s].
+    """
+
+    def __init__(self, executor, poll_s: float = 0.05, name: str = 'ea_nav_spin') -> None:
+        self.executor = executor
+        self._poll_s = float(poll_s)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self) -> SpinThread:
+        if not self._thread.is_alive() and not self._stop.is_set():
+            self._thread.start()
+        return self
+
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def _run(self) -> None:
+        executor = self.executor
+        try:
+            while not self._stop.is_set() and executor.context.ok():
+                executor.spin_once(timeout_sec=self._poll_s)
+        except ExternalShutdownException:
+            pass
+
+    def stop(self, timeout_s: float = 2.0) -> bool:
+        """End the spinning (bounded wait); False if the thread was still in a callback."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def close(self, timeout_s: float = 2.0) -> bool:
+        """:meth:`stop`, then :func:`shutdown_executor`; False if either was cut short."""
+        stopped = self.stop(timeout_s)
+        return shutdown_executor(self.executor, timeout_s) and stopped
 
 
 def raise_keyboard_interrupt(signum, frame) -> None:

@@ -57,10 +57,12 @@ def navigation(untrained: str, **params):
     overrides = [Parameter('checkpoint', value=untrained)]
     # the fake driver never turns: no look-around (start_scan) before each goal
     overrides += [Parameter(k, value=v) for k, v in {'start_scan': False, **params}.items()]
-    with ros_session(DOMAIN) as (context, executor, start):
+    closers = []  # the client goes once the executor has stopped (ros_session)
+    with ros_session(DOMAIN, closers=closers) as (context, executor, start):
         node = EANavNode(context=context, parameter_overrides=overrides)
         driver = RobotDriver(context)
         client = ActionClient(driver.node, NavigateToPose, ACTION)
+        closers.append(client.destroy)
         executor.add_node(node)
         executor.add_node(driver.node)
         start()
@@ -71,7 +73,6 @@ def navigation(untrained: str, **params):
             yield node, driver, client, streamer
         finally:
             streamer.stop()
-            client.destroy()
 
 
 def _goal(x: float, y: float, frame: str = 'odom') -> NavigateToPose.Goal:

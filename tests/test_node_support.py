@@ -24,7 +24,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from ea_nav_ros.qos import QUIET_PUB, QUIET_SUB
-from ea_nav_ros.spinning import shutdown_executor, wait_until
+from ea_nav_ros.spinning import SpinThread, wait_until
 from msg_adapters import (
     depth_to_image,
     intrinsics_to_camera_info,
@@ -40,23 +40,25 @@ K = np.array([[48.0, 0.0, 32.0], [0.0, 48.0, 32.0], [0.0, 0.0, 1.0]])
 
 
 @contextlib.contextmanager
-def ros_session(domain_id: int, threads: int = 4):
-    """A fresh rclpy context on ``domain_id`` and a spinning MultiThreadedExecutor."""
+def ros_session(domain_id: int, threads: int = 4, closers: list | None = None):
+    """A fresh rclpy context on ``domain_id`` and a spinning MultiThreadedExecutor.
+
+    ``closers``: callables run once the executor has stopped and before the nodes are destroyed
+    (an action client's ``destroy``: ``Node.destroy_node`` leaves action clients alone)."""
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     executor = MultiThreadedExecutor(num_threads=threads, context=context)
-    thread = threading.Thread(target=executor.spin, daemon=True)
+    spinner = SpinThread(executor)
     try:
-        yield context, executor, lambda: thread.start() if not thread.is_alive() else None
+        yield context, executor, spinner.start
     finally:
         nodes = list(executor.get_nodes())
         for node in nodes:
             if hasattr(node, 'stop'):
                 node.stop()  # no tick may publish into the context being shut down
-        executor.shutdown(timeout_sec=2.0)
-        if thread.is_alive():
-            thread.join(timeout=2.0)
-        shutdown_executor(executor)  # also waits for callbacks already dispatched
+        spinner.close()  # the spin loop ends, then the executor (and its dispatched callbacks)
+        for close in closers or ():
+            close()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -11,7 +11,6 @@ import contextlib
 import itertools
 import json
 import math
-import threading
 import time
 
 import pytest
@@ -28,7 +27,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 
 from ea_nav_ros.sim_bridge import SimBridge
-from ea_nav_ros.spinning import wait_until
+from ea_nav_ros.spinning import SpinThread, wait_until
 from msg_adapters import (
     camera_info_to_intrinsics,
     image_to_depth,
@@ -91,17 +90,12 @@ def bridge_session(**params):
     listener = Listener(context, TwistStamped if params.get('cmd_vel_stamped') else Twist)
     executor.add_node(bridge)
     executor.add_node(listener.node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    spinner = SpinThread(executor).start()
     try:
         yield bridge, listener
     finally:
         bridge.pause()
-        executor.remove_node(bridge)
-        executor.remove_node(listener.node)
-        time.sleep(0.05)
-        executor.shutdown(timeout_sec=2.0)
-        thread.join(timeout=2.0)
+        spinner.close()
         bridge.destroy_node()
         listener.node.destroy_node()
         rclpy.try_shutdown(context=context)

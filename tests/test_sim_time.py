@@ -11,7 +11,6 @@ and ~0.7 s of CPU per second.
 from __future__ import annotations
 
 import contextlib
-import threading
 import time
 import warnings
 
@@ -27,7 +26,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from ea_nav_ros.qos import QUIET_PUB
 from ea_nav_ros.sim_time import QuietTimeSource, use_quiet_time_source
-from ea_nav_ros.spinning import wait_until
+from ea_nav_ros.spinning import SpinThread, wait_until
 
 pytestmark = pytest.mark.ros
 DOMAIN = 57
@@ -83,8 +82,7 @@ def _spin_with_clock(context: Context, node: Node) -> tuple[float, float, int]:
     clock_pub = helper.create_publisher(ClockMsg, '/clock', 10, **QUIET_PUB)
     executor.add_node(node)
     executor.add_node(helper)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    spinner = SpinThread(executor).start()  # the loop the node's own spin runs
     try:
         assert _wait_for(lambda: clock_pub.get_subscription_count() > 0, 10.0), 'no /clock match'
         loops0, cpu0, t0 = executor.loops, time.process_time(), time.monotonic()
@@ -103,8 +101,7 @@ def _spin_with_clock(context: Context, node: Node) -> tuple[float, float, int]:
     finally:
         if hasattr(node, 'stop'):
             node.stop()
-        executor.shutdown(timeout_sec=2.0)
-        thread.join(timeout=2.0)
+        spinner.close()
         helper.destroy_node()
 
 
