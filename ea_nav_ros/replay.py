@@ -384,7 +384,6 @@ class _Session:
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.ea_nav: EANavNode | None = None
         self.driver: _Driver | None = None
-        self._executors: list = []
         self._spinners: list[SpinThread] = []
 
     def start_node(self, policy, cli_args: list[str]) -> EANavNode:
@@ -411,9 +410,7 @@ class _Session:
         node_executor.add_node(self.ea_nav)
         driver_executor = SingleThreadedExecutor(context=self.context)
         driver_executor.add_node(self.driver.node)
-        self._executors = [node_executor, driver_executor]
-        for executor in self._executors:
-            self._spinners.append(SpinThread(executor).start())
+        self._spinners = [SpinThread(e).start() for e in (node_executor, driver_executor)]
         _wait_for_graph(self.ea_nav, self.driver)
 
     def close(self) -> list:
