@@ -23,6 +23,7 @@ __all__ = [
     'raise_keyboard_interrupt',
     'shutdown_executor',
     'spin',
+    'spin_until',
     'startup_failed',
     'wait_until',
 ]
@@ -59,6 +60,14 @@ def shutdown_executor(executor, timeout_s: float = 2.0) -> bool:
     return idle
 
 
+def spin_until(executor, stop: threading.Event, poll_s: float) -> None:
+    """``executor.spin_once`` until ``stop`` is set or the context ends, waiting at most
+    ``poll_s`` [s] each time (so a stop is seen within it); the loop of :func:`spin` with
+    ``stop`` and of :class:`SpinThread`."""
+    while not stop.is_set() and executor.context.ok():
+        executor.spin_once(timeout_sec=poll_s)
+
+
 def spin(
     node,
     num_threads: int,
@@ -80,8 +89,7 @@ def spin(
         if stop is None:
             executor.spin()
         else:
-            while not stop.is_set() and executor.context.ok():
-                executor.spin_once(timeout_sec=poll_s)
+            spin_until(executor, stop, poll_s)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -120,10 +128,8 @@ class SpinThread:
         return self._thread.is_alive()
 
     def _run(self) -> None:
-        executor = self.executor
         try:
-            while not self._stop.is_set() and executor.context.ok():
-                executor.spin_once(timeout_sec=self._poll_s)
+            spin_until(self.executor, self._stop, self._poll_s)
         except ExternalShutdownException:
             pass
 
