@@ -299,7 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.set_defaults(func=_eval)
 
     cmp = sub.add_parser(
-        'compare', help='two evaluations paired by world: differences with 95 % intervals'
+        'compare', help='two evaluations paired by world: differences with 95 %% intervals'
     )
     cmp.add_argument('a', help='ea-nav eval --out directory A (e.g. the candidate)')
     cmp.add_argument('b', help='ea-nav eval --out directory B (e.g. the shipped model)')

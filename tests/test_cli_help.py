@@ -39,3 +39,14 @@ def test_help_lists_each_flag_with_its_comment_and_default(command, flag, text, 
         build_parser().parse_args([command, '--help'])
     out = ' '.join(capsys.readouterr().out.split())
     assert flag in out and text in out
+
+
+def test_top_level_help_lists_every_command(capsys):
+    """A bare '%' in a command's help line broke ``ea-nav --help`` (argparse formats it)."""
+    with pytest.raises(SystemExit) as done:
+        build_parser().parse_args(['--help'])
+    assert done.value.code == 0
+    out = ' '.join(capsys.readouterr().out.split())
+    for command in ('generate', 'train', 'rebuild', 'eval', 'compare', 'calibrate'):
+        assert command in out, command
+    assert 'differences with 95 % intervals' in out

@@ -22,7 +22,11 @@ from ea_nav_core.evaluate.calibrate import (
 from ea_nav_core.evaluate.closed_loop import EpisodeOutcome, is_still, run_episode
 from ea_nav_core.evaluate.config import EvalConfig
 from ea_nav_core.evaluate.controllers import ExpertController
-from ea_nav_core.evaluate.experiments_closed_loop import embodiment_experiment, route_match
+from ea_nav_core.evaluate.experiments_closed_loop import (
+    embodiment_experiment,
+    navigation_experiment,
+    route_match,
+)
 from ea_nav_core.evaluate.navigation import select_worlds
 from ea_nav_core.evaluate.offline import build_test_set
 from ea_nav_core.evaluate.parallel import (
@@ -178,6 +182,8 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'ours_verified',
         'ours_scan',
         'ours_scan_goal',
+        'ours_scan_stoponly',
+        'ours_scan_nocorr',
         'ours_notoken',
         'expert',
         'reactive',
@@ -330,6 +336,27 @@ def test_embodiment_experiment_counts_no_route_match_for_collided_episodes(tmp_p
     assert "**Goal check** (Ours (w/ corr, look around first: the node's default))" in (
         md.read_text()
     )
+
+
+def test_table4_on_some_world_kinds_runs_the_full_tables_worlds_of_those_kinds(tmp_path):
+    cfg = EvalConfig(
+        out=str(tmp_path), episodes=2, robot=['go2'], nav_kinds=['indoor'], world_seed0=500_000
+    )
+    methods = ['ours_scan', 'ours_scan_nocorr']
+    md, res = navigation_experiment(cfg, _CannedPool(), methods, set(), lambda _: None)
+    # indoor is the third kind of the full table: its seeds start 2 x 10000 after world_seed0
+    assert res['worlds'] == {
+        'go2/indoor': res['worlds']['go2/indoor'] | {'seed0': 520_000, 'seeds': [520_000, 520_001]}
+    }
+    assert set(res['results']['go2']) == {'indoor'}
+    assert set(res['effects']['go2']['ours_scan-ours_scan_nocorr']) == {'indoor', 'all'}
+    text = md.read_text()
+    assert 'indoor SR' in text and 'hard SR' not in text
+    assert 'correction + stop turn together, as the node runs' in text
+    with pytest.raises(ValueError, match='nav_kinds'):
+        EvalConfig(nav_kinds=['lava'])
+    with pytest.raises(ValueError, match='nav_kinds'):
+        EvalConfig(nav_kinds=[])
 
 
 def test_table5_counts_the_timeouts_that_stood_still(tmp_path):

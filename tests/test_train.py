@@ -273,6 +273,37 @@ def test_finetune_stage_runs_with_risk_labels(episodes_dir, tmp_path):
     assert list(episodes_dir.glob('risk_labels_*.npz'))
 
 
+def test_heads_only_finetune_keeps_the_plan_and_trains_the_two_heads(episodes_dir, tmp_path):
+    train(_cfg(episodes_dir, tmp_path / 's1', steps=2))
+    init = tmp_path / 's1' / 'model.safetensors'
+    train(
+        _cfg(
+            episodes_dir,
+            tmp_path / 'heads',
+            stage='finetune',
+            steps=3,
+            label_stride=8,
+            init_from=str(init),
+            heads_only=True,
+            freeze_encoders=False,  # heads_only freezes the encoders whatever this says
+        )
+    )
+    before = load_file(init)
+    after = load_file(tmp_path / 'heads' / 'model.safetensors')
+    heads = ('spatial_perception.', 'risk_aware_correction.')
+    plan_keys = [k for k in before if not k.startswith(heads)]
+    assert plan_keys and all(torch.equal(before[k], after[k]) for k in plan_keys)
+    moved = [k for k in before if k.startswith(heads) and not torch.equal(before[k], after[k])]
+    assert any(k.startswith(heads[0]) for k in moved) and any(
+        k.startswith(heads[1]) for k in moved
+    )
+    with pytest.raises(ValueError, match='heads_only'):
+        TrainConfig(data=['x'], stage='finetune', heads_only=True)  # no --init-from
+    with pytest.raises(ValueError, match='heads_only'):
+        TrainConfig(data=['x'], init_from=str(init), heads_only=True)  # stage 1
+    assert 'heads_only' not in TrainConfig(data=['x']).resume_key()
+
+
 def test_default_optimizer_leaves_idle_weights_alone():
     """With Adam's L2 decay in the gradient, a weight whose data gradient is ~0 moves by ~lr a
     step (Adam normalises the decay term) and collapses to 0: that blinded the encoders of the

@@ -24,6 +24,9 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
   default: verified correction (0.1 m) and the risk speed cap (0.2; ``ea_nav_core.control``);
 - ``ours_scan``: ``ours_corr`` that looks around before driving to each goal
   (``ea_nav_core.heading_scan``): the node's default since 2026-12-24 (``start_scan``);
+- ``ours_scan_stoponly`` / ``ours_scan_nocorr``: ``ours_scan`` with ``ours_stoponly``'s /
+  ``ours_nocorr``'s handling of risky plans: the correction head's ablation in the behaviour
+  the node runs (added 2026-12-24, with ``nav_kinds``, to measure it on many worlds);
 - ``ours_scan_goal``: ``ours_scan`` whose scan, among the headings scoring within
   ``heading_scan.TRIED_SCAN_GOAL_MARGIN`` of the best, faces the one closest to the goal
   (``ScanSettings.goal_margin``; off by default);
@@ -40,7 +43,7 @@ from dataclasses import dataclass, field
 from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
 from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE
 
-__all__ = ['EvalConfig', 'EXPERIMENTS', 'METHODS', 'LABEL_SOURCES']
+__all__ = ['EvalConfig', 'EXPERIMENTS', 'METHODS', 'NAV_KINDS', 'LABEL_SOURCES']
 
 EXPERIMENTS = ('perception', 'correction', 'navigation', 'embodiment', 'pretrain')
 METHODS = (
@@ -52,10 +55,15 @@ METHODS = (
     'ours_verified',
     'ours_scan',
     'ours_scan_goal',
+    'ours_scan_stoponly',
+    'ours_scan_nocorr',
     'ours_notoken',
     'reactive',
     'expert',
 )
+# Table 4's world kinds; a world's seed is world_seed0 + 10000 x its index here, so a run on a
+# subset (``nav_kinds``) uses the same worlds as the full table
+NAV_KINDS = ('easy', 'hard', 'indoor')
 LABEL_SOURCES = ('exact', 'depth')  # Tables 2-3 test labels: simulator boxes, or depth fusion
 
 
@@ -79,6 +87,7 @@ class EvalConfig:
     ablation_episodes: int = 10  # per world kind for the pretraining ablation's SR
     robot: list[str] = field(default_factory=lambda: ['turtlebot4', 'go2'])  # Table 4 bodies
     nav_methods: list[str] = field(default_factory=lambda: list(METHODS))  # Table 4 rows
+    nav_kinds: list[str] = field(default_factory=lambda: list(NAV_KINDS))  # Table 4 world kinds
     embodiment_robots: list[str] = field(default_factory=lambda: ['turtlebot4', 'go2'])
     # Table 5 rows: what the node runs (look-around on), the same without it, the ceiling
     embodiment_methods: list[str] = field(
@@ -108,6 +117,11 @@ class EvalConfig:
             bad = [m for m in getattr(self, name) if m not in METHODS]
             if bad:
                 raise ValueError(f'eval.{name}: unknown {bad}; choose from {METHODS}')
+        bad = [k for k in self.nav_kinds if k not in NAV_KINDS]
+        if bad or not self.nav_kinds:
+            raise ValueError(
+                f'eval.nav_kinds: unknown {bad or "(none named)"}; choose from {NAV_KINDS}'
+            )
         for name in ('robot', 'embodiment_robots'):
             bad = [r for r in getattr(self, name) if r not in ROBOT_PROFILES]
             if bad:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ea_nav_core.evaluate.config import NAV_KINDS
 from ea_nav_core.evaluate.navigation import rate_summary, select_worlds
 from ea_nav_core.evaluate.parallel import EpisodeJob, run_episode_job
 from ea_nav_core.evaluate.report import (
@@ -48,11 +49,12 @@ NAV_METHODS = {
     'ours_verified': 'Ours (w/ corr, guard, verified correction and speed cap)',
     'ours_scan': "Ours (w/ corr, look around first: the node's default)",
     'ours_scan_goal': 'Ours (look around first, the best heading nearest the goal)',
+    'ours_scan_stoponly': 'Ours (look around first, stop-turn only)',
+    'ours_scan_nocorr': 'Ours (look around first, w/o corr)',
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
     'reactive': 'Depth-only reactive',
     'expert': 'Privileged expert (upper bound)',
 }
-NAV_KINDS = ('easy', 'hard', 'indoor')
 EMBODIMENT_KINDS = ('gap', 'overhang', 'curb')
 BODY_SIZES = ('Body', 'Body+', 'Body++')
 _CI_NOTE = (
@@ -133,8 +135,9 @@ def navigation_experiment(
     for job, o in zip(jobs, outs, strict=True):
         by.setdefault((job.robot, job.kind, job.method), []).append(o)
     results: dict = {}
+    kinds = list(cfg.nav_kinds)
     for robot in cfg.robot:
-        for kind in NAV_KINDS:
+        for kind in kinds:
             for m in methods:
                 s = rate_summary(by[(robot, kind, m)])
                 results.setdefault(robot, {}).setdefault(kind, {})[m] = s
@@ -147,8 +150,8 @@ def navigation_experiment(
     sections = _navigation_intro(cfg, worlds_info)
     for robot in cfg.robot:
         sections.append(f'## `{robot}`')
-        sections += _navigation_robot_tables(results[robot], methods)
-        effects[robot] = _effects_section(robot, methods, by, sections)
+        sections += _navigation_robot_tables(results[robot], methods, kinds)
+        effects[robot] = _effects_section(robot, methods, kinds, by, sections)
     png = out / 'table4_navigation.png'
     _navigation_plot(cfg, results, methods, png)
     sections.append(f'![navigation]({png.name})')
@@ -164,8 +167,8 @@ def _navigation_jobs(cfg, pool, methods: list[str], exclude: set[int]) -> tuple[
     jobs: list[EpisodeJob] = []
     worlds_info: dict = {}
     for robot in cfg.robot:
-        for k_i, kind in enumerate(NAV_KINDS):
-            seed0 = cfg.world_seed0 + 10_000 * k_i
+        for kind in cfg.nav_kinds:
+            seed0 = cfg.world_seed0 + 10_000 * NAV_KINDS.index(kind)
             worlds, counts = select_worlds(pool, kind, robot, cfg.episodes, seed0, exclude)
             worlds_info[f'{robot}/{kind}'] = {
                 'seed0': seed0,
@@ -185,7 +188,8 @@ def _navigation_jobs(cfg, pool, methods: list[str], exclude: set[int]) -> tuple[
 def _navigation_intro(cfg, worlds_info: dict) -> list[str]:
     """The opening sections of Table 4: the protocol, the methods, the worlds."""
     return [
-        f'Bodies: {", ".join(f"`{r}`" for r in cfg.robot)}; {cfg.episodes} held-out worlds per '
+        f'Bodies: {", ".join(f"`{r}`" for r in cfg.robot)}; world kinds '
+        f'{", ".join(f"`{k}`" for k in cfg.nav_kinds)}; {cfg.episodes} held-out worlds per '
         f'(body, kind), seeds counted up from {cfg.world_seed0} (+10000 per kind; the same '
         'seeds for every body), skipping training world seeds and worlds where the privileged '
         'expert finds no path for the body. Every method runs on the same worlds. An episode '
@@ -197,6 +201,8 @@ def _navigation_intro(cfg, worlds_info: dict) -> list[str]:
         'head never rotates a plan (it still picks the side of the turn, as in the deployed '
         'stop turn).\n'
         '- **Ours (w/o corr)**: risky plans are driven as predicted.\n'
+        "- **Ours (look around first, ...)**: the same three with the node's look-around "
+        'before driving to each goal (the first is what the node runs).\n'
         '- Ticks: *corrections* = ticks whose plan was rotated by a non-zero bin, *stop turns* '
         '= ticks with no forward motion because of risk, *risky* = ticks whose raw plan was '
         "predicted under the risk threshold; totals over the cell's episodes.",
@@ -204,18 +210,18 @@ def _navigation_intro(cfg, worlds_info: dict) -> list[str]:
     ]
 
 
-def _navigation_robot_tables(res: dict, methods: list[str]) -> list[str]:
+def _navigation_robot_tables(res: dict, methods: list[str], kinds: list[str]) -> list[str]:
     """One body's SR table (method x kind) and its detailed table (method, kind)."""
     sr_table = markdown_table(
-        ['Method'] + [f'{k} SR' for k in NAV_KINDS],
+        ['Method'] + [f'{k} SR' for k in kinds],
         [
-            [NAV_METHODS[m]] + [fmt_rate(res[k][m]['success'], res[k][m]['n']) for k in NAV_KINDS]
+            [NAV_METHODS[m]] + [fmt_rate(res[k][m]['success'], res[k][m]['n']) for k in kinds]
             for m in methods
         ],
     )
     rows = []
     for m in methods:
-        for k in NAV_KINDS:
+        for k in kinds:
             s = res[k][m]
             rows.append(
                 [
@@ -251,11 +257,13 @@ def _navigation_robot_tables(res: dict, methods: list[str]) -> list[str]:
     return [sr_table, detail]
 
 
-def _pooled(by: dict, robot: str, method: str) -> list:
-    return [o for k in NAV_KINDS for o in by[(robot, k, method)]]
+def _pooled(by: dict, robot: str, method: str, kinds: list[str]) -> list:
+    return [o for k in kinds for o in by[(robot, k, method)]]
 
 
-def _effects_section(robot: str, methods: list[str], by: dict, sections: list[str]) -> dict:
+def _effects_section(
+    robot: str, methods: list[str], kinds: list[str], by: dict, sections: list[str]
+) -> dict:
     """The paired comparisons of the ablations, appended to ``sections``; returns them."""
     pairs = [
         ('ours_corr', 'ours_stoponly', "the correction head's own effect"),
@@ -266,6 +274,8 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
         ('ours_verified', 'ours_corr', 'verified correction and the speed cap (off by default)'),
         ('ours_scan', 'ours_corr', 'looking around before driving'),
         ('ours_scan_goal', 'ours_scan', "the scan's preference for the goal's direction"),
+        ('ours_scan', 'ours_scan_stoponly', "the correction head's own effect, as the node runs"),
+        ('ours_scan', 'ours_scan_nocorr', 'correction + stop turn together, as the node runs'),
     ]
     effects: dict = {}
     for a, b, what in pairs:
@@ -273,9 +283,9 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
             continue
         rows = []
         eff_pair: dict = {}
-        for kind in (*NAV_KINDS, 'all'):
-            ea = _pooled(by, robot, a) if kind == 'all' else by[(robot, kind, a)]
-            eb = _pooled(by, robot, b) if kind == 'all' else by[(robot, kind, b)]
+        for kind in (*kinds, 'all'):
+            ea = _pooled(by, robot, a, kinds) if kind == 'all' else by[(robot, kind, a)]
+            eb = _pooled(by, robot, b, kinds) if kind == 'all' else by[(robot, kind, b)]
             sr = paired_effect(ea, eb, 'success')
             cr = paired_effect(ea, eb, 'collided')
             eff_pair[kind] = {'SR': sr, 'CR': cr}
@@ -314,7 +324,7 @@ def _effects_section(robot: str, methods: list[str], by: dict, sections: list[st
         )
     if 'ours_corr' in methods and 'ours_nocorr' in methods:
         goal = []
-        for kind in ('hard', 'indoor'):
+        for kind in [k for k in ('hard', 'indoor') if k in kinds]:
             a, b = by[(robot, kind, 'ours_corr')], by[(robot, kind, 'ours_nocorr')]
             sa, sb = np.mean([o.success for o in a]), np.mean([o.success for o in b])
             ca, cb = np.mean([o.collided for o in a]), np.mean([o.collided for o in b])
@@ -340,12 +350,12 @@ def _navigation_plot(cfg, results: dict, methods: list[str], png: Path) -> None:
         for c_i, (rate, label) in enumerate((('SR', 'SR (%)'), ('CR', 'CR (%)'))):
             ax = axes[r_i, c_i]
             for i, m in enumerate(methods):
-                xs = np.arange(len(NAV_KINDS)) + i * width
-                vals = np.array([100 * results[robot][k][m][rate] for k in NAV_KINDS])
-                ci = np.array([results[robot][k][m][f'{rate}_ci'] for k in NAV_KINDS]) * 100
+                xs = np.arange(len(cfg.nav_kinds)) + i * width
+                vals = np.array([100 * results[robot][k][m][rate] for k in cfg.nav_kinds])
+                ci = np.array([results[robot][k][m][f'{rate}_ci'] for k in cfg.nav_kinds]) * 100
                 err = np.stack([vals - ci[:, 0], ci[:, 1] - vals])
                 ax.bar(xs, vals, width, yerr=err, capsize=2, label=m)
-            ax.set_xticks(np.arange(len(NAV_KINDS)) + 0.4 - width / 2, NAV_KINDS)
+            ax.set_xticks(np.arange(len(cfg.nav_kinds)) + 0.4 - width / 2, cfg.nav_kinds)
             ax.set_ylabel(label)
             ax.set_ylim(0, 100)
             ax.set_title(f'{robot}: {rate} with Wilson 95 % intervals', fontsize=9)

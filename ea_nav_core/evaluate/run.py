@@ -113,6 +113,22 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
             start_scan=True,
             scan_accept_score=cfg.scan_accept_score,
         ),
+        'ours_scan_stoponly': PolicySpec(
+            ours_path,
+            tau_ours,
+            True,
+            'stop_only',
+            start_scan=True,
+            scan_accept_score=cfg.scan_accept_score,
+        ),
+        'ours_scan_nocorr': PolicySpec(
+            ours_path,
+            tau_ours,
+            False,
+            'full',
+            start_scan=True,
+            scan_accept_score=cfg.scan_accept_score,
+        ),
         'ours_scan_goal': PolicySpec(
             ours_path,
             tau_ours,

@@ -42,6 +42,10 @@ class TrainConfig:
     use_embodiment_token: bool = True  # False: the paper's Fig. 7(b) ablation
     init_from: str = ''  # stage 2 starts from the stage 1 checkpoint (.safetensors)
     freeze_encoders: bool = True  # stage 2 only: RGB and depth encoders frozen (the paper)
+    # stage 2 only: train Spatial Perception and Risk-Aware Correction alone; everything the
+    # plan comes from (normaliser, input encoder, action head) stays as --init-from has it, so
+    # the policy drives the same plans and only the risk gate and the correction change
+    heads_only: bool = False
     steps: int = 2000
     batch_size: int = 32  # global over all DDP ranks (paper: 64 pretraining, 32 fine-tuning)
     # 'adamw' (decoupled decay), not 'adam': with Adam's L2 decay added to the gradient, the
@@ -100,6 +104,11 @@ class TrainConfig:
             raise ValueError(
                 f'train.feasible_clearance_m must be >= 0 m, got {self.feasible_clearance_m}'
             )
+        if self.heads_only and (self.stage != 'finetune' or not self.init_from):
+            raise ValueError(
+                'train.heads_only trains the two heads of a trained policy: it needs '
+                "--stage finetune and --init-from (a checkpoint whose plans it keeps)"
+            )
         if self.lr_min > self.lr_max:
             raise ValueError(
                 f'train.lr_min ({self.lr_min}) must not exceed lr_max ({self.lr_max})'
@@ -122,4 +131,6 @@ class TrainConfig:
             skip.add('distance_near_gain')
         if not values['feasible_clearance_m']:
             skip.add('feasible_clearance_m')
+        if not values['heads_only']:
+            skip.add('heads_only')
         return {k: v for k, v in values.items() if k not in skip}

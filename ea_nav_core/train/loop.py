@@ -149,6 +149,8 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
     model, model_cfg = build_model(cfg)
     if cfg.stage == 'finetune' and cfg.freeze_encoders:
         model.set_frozen(rgb=True, depth=True)
+    if cfg.heads_only:
+        _train_heads_only(model)
     model.to(ctx.device)
     data, counts = load_training_set(cfg, model_cfg, ctx.rank)
     if cfg.batch_size % ctx.world_size:
@@ -175,6 +177,9 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
         bar = tqdm(total=cfg.steps, initial=start, desc=f'ea-nav {cfg.stage}', unit='step')
     t0 = time.perf_counter()
     model.train()
+    if cfg.heads_only:  # the frozen plan branch runs as at inference (no dropout)
+        model.input_encoder.eval()
+        model.action_prediction.eval()
     logs_acc: dict[str, list[float]] = {}
     for step in range(start, end):
         lr, loss, logs = _train_step(cfg, ctx, module, model, optimizer, data, step, local_bs)
@@ -211,6 +216,13 @@ def _train(cfg: TrainConfig, ctx: DistContext, out: Path) -> dict:
             log.close()
         _write_outputs(cfg, out, model, model_cfg, end, summary, camera_mount_metadata(data))
     return summary
+
+
+def _train_heads_only(model) -> None:
+    """Freeze every parameter but Spatial Perception's and Risk-Aware Correction's."""
+    model.requires_grad_(False)
+    model.spatial_perception.requires_grad_(True)
+    model.risk_aware_correction.requires_grad_(True)
 
 
 def _distributed(model, ctx: DistContext):
