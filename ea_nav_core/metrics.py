@@ -27,6 +27,7 @@ __all__ = [
     'correction_metrics',
     'navigation_metrics',
     'paired_difference',
+    'paired_rate_difference_interval',
     'perception_metrics',
     'random_correction_baseline',
     'rate_difference_interval',
@@ -266,17 +267,62 @@ def rate_difference_interval(
     return d, lo, hi
 
 
+def paired_rate_difference_interval(
+    both: int, a_only: int, b_only: int, neither: int, z: float = 1.96
+) -> tuple[float, float, float]:
+    """(d, lo, hi) for d = (a_only - b_only) / n, two rates measured on the same n units.
+
+    Newcombe's hybrid score interval for paired proportions (Statistics in Medicine 17, 2635,
+    1998: his method 10). With the Wilson intervals (l1, u1) of rate a = (both + a_only) / n
+    and (l2, u2) of rate b = (both + b_only) / n and phi the correlation of the 2 x 2 table,
+    A / sqrt of the product of its four margins, where A = both * neither - a_only * b_only
+    is shrunk by n / 2 towards 0 when positive (0 if under n / 2, Newcombe's adjustment; 0 too
+    when a margin is 0): lo = d - sqrt((a - l1)^2 - 2 phi (a - l1)(u2 - b) + (u2 - b)^2), hi = d +
+    sqrt((u1 - a)^2 - 2 phi (u1 - a)(b - l2) + (b - l2)^2). With phi = 0 it is
+    :func:`rate_difference_interval`; for methods run on the same worlds phi is positive and
+    the interval narrower, without collapsing when no world is discordant (10 worlds, 5 with
+    both and 5 with neither: [-0.167, +0.167]). (nan, nan, nan) when n is 0.
+    """
+    cells = [int(both), int(a_only), int(b_only), int(neither)]
+    if min(cells) < 0:
+        raise ValueError(f'paired counts must be >= 0, got {cells}')
+    k11, k10, k01, k00 = cells
+    n = sum(cells)
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    a, b = (k11 + k10) / n, (k11 + k01) / n
+    l1, u1 = wilson_interval(k11 + k10, n, z)
+    l2, u2 = wilson_interval(k11 + k01, n, z)
+    margins = (k11 + k10) * (k01 + k00) * (k11 + k01) * (k10 + k00)
+    cross = k11 * k00 - k10 * k01
+    if cross > 0:
+        cross = max(0.0, cross - n / 2)
+    phi = cross / math.sqrt(margins) if margins else 0.0
+    d = (k10 - k01) / n
+    lo = d - math.sqrt(max(0.0, (a - l1) ** 2 - 2 * phi * (a - l1) * (u2 - b) + (u2 - b) ** 2))
+    hi = d + math.sqrt(max(0.0, (u1 - a) ** 2 - 2 * phi * (u1 - a) * (b - l2) + (b - l2) ** 2))
+    return d, lo, hi
+
+
 def paired_difference(fa, fb) -> dict:
     """Rate of the flags ``fa`` minus that of ``fb``, the two paired episode by episode.
 
-    Returns n, the rates a and b, d, lo, hi (:func:`rate_difference_interval`) and the
-    discordant pairs: ``a_only`` (a has the flag, b not) and ``b_only``.
+    Returns n, the rates a and b, d, lo, hi (:func:`rate_difference_interval`, which treats
+    the two as independent: conservative), ``lo_paired`` / ``hi_paired``
+    (:func:`paired_rate_difference_interval`, which uses the pairing) and the discordant pairs:
+    ``a_only`` (a has the flag, b not) and ``b_only``.
     """
     fa, fb = [bool(x) for x in fa], [bool(y) for y in fb]
     if len(fa) != len(fb):
         raise ValueError(f'paired_difference: {len(fa)} flags against {len(fb)}')
     n = len(fa)
     d, lo, hi = rate_difference_interval(sum(fa), n, sum(fb), n)
+    both = sum(x and y for x, y in zip(fa, fb, strict=True))
+    a_only = sum(x and not y for x, y in zip(fa, fb, strict=True))
+    b_only = sum(y and not x for x, y in zip(fa, fb, strict=True))
+    _, lo_p, hi_p = paired_rate_difference_interval(
+        both, a_only, b_only, n - both - a_only - b_only
+    )
     return {
         'n': n,
         'a': sum(fa) / n if n else math.nan,
@@ -284,6 +330,8 @@ def paired_difference(fa, fb) -> dict:
         'd': d,
         'lo': lo,
         'hi': hi,
-        'a_only': sum(x and not y for x, y in zip(fa, fb, strict=True)),
-        'b_only': sum(y and not x for x, y in zip(fa, fb, strict=True)),
+        'lo_paired': lo_p,
+        'hi_paired': hi_p,
+        'a_only': a_only,
+        'b_only': b_only,
     }

@@ -43,6 +43,14 @@ def test_paired_difference_counts_discordant_worlds(tmp_path):
     assert sr['a'] == pytest.approx(0.8) and sr['b'] == pytest.approx(0.6)
     assert sr['d'] == pytest.approx(0.2) and sr['lo'] < 0.2 < sr['hi']
     assert (sr['a_only'], sr['b_only']) == (4, 2)
+    # the report's interval is the paired one (4 both, 4 A only, 2 B only, 0 neither): it uses
+    # that the worlds are shared, and differs from the unpaired one the summary keeps too
+    from ea_nav_core.metrics import paired_rate_difference_interval
+
+    _, lo_p, hi_p = paired_rate_difference_interval(4, 4, 2, 0)
+    assert (sr['lo_paired'], sr['hi_paired']) == pytest.approx((lo_p, hi_p))
+    assert (lo_p, hi_p) != pytest.approx((sr['lo'], sr['hi']))
+    assert f'+20.0 [{100 * lo_p:+.1f}, {100 * hi_p:+.1f}]' in text
     cr = summary['table4_navigation']['collided']
     assert (cr['a'], cr['b']) == (0.0, 0.1)
     # a collision of B counts as a world where A did better
@@ -91,6 +99,29 @@ def test_embodiment_table_compares_route_match_per_size(tmp_path):
     assert (rm['a'], rm['b'], rm['a_only'], rm['b_only']) == (0.5, 1.0, 0, 4)
     assert '| go2 gap Body | 4 | 100.0 | 100.0 |' in text
     assert '| go2 gap Body++ | 4 | 0.0 | 100.0 |' in text
+
+
+def test_a_table_without_the_method_is_left_out_with_a_line(tmp_path):
+    # Table 4 holds ours_corr and reactive, Table 5 ours_corr only (as ea-nav eval writes them)
+    nav = [
+        _nav(m, s, m == 'ours_corr' or s < 2) for m in ('ours_corr', 'reactive') for s in range(4)
+    ]
+    emb = [{**_nav('ours_corr', 0, True, world='gap'), 'size': 'Body', 'route_match': True}]
+    _write(tmp_path / 'a' / 'table4_navigation_episodes.csv', nav)
+    _write(
+        tmp_path / 'a' / 'table5_embodiment_episodes.csv',
+        emb,
+        [*NAV_COLUMNS, 'size', 'route_match'],
+    )
+    text, summary = compare(tmp_path / 'a', tmp_path / 'a', 'ours_corr', 'reactive')
+    assert set(summary) == {'table4_navigation'}
+    assert summary['table4_navigation']['success']['a_only'] == 2
+    assert (
+        'Left out: ' in text
+        and "table5_embodiment_episodes.csv: no episodes of method 'reactive'" in text
+    )
+    with pytest.raises(ValueError, match="no episodes of method 'expert'"):  # in no table
+        compare(tmp_path / 'a', tmp_path / 'a', 'ours_corr', 'expert')
 
 
 def test_cli_prints_and_writes_the_report(tmp_path, capsys):

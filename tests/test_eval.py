@@ -353,6 +353,7 @@ def test_table4_on_some_world_kinds_runs_the_full_tables_worlds_of_those_kinds(t
     text = md.read_text()
     assert 'indoor SR' in text and 'hard SR' not in text
     assert 'correction + stop turn together, as the node runs' in text
+    assert 'Delta SR (pp), paired 95 %' in text and 'SR verdict (paired)' in text
     with pytest.raises(ValueError, match='nav_kinds'):
         EvalConfig(nav_kinds=['lava'])
     with pytest.raises(ValueError, match='nav_kinds'):

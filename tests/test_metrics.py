@@ -10,6 +10,7 @@ from ea_nav_core.metrics import (
     Episode,
     correction_metrics,
     navigation_metrics,
+    paired_rate_difference_interval,
     perception_metrics,
     random_correction_baseline,
     rate_difference_interval,
@@ -142,6 +143,38 @@ def test_wilson_interval_hand_worked():
         wilson_interval(11, 10)
     with pytest.raises(ValueError, match='z'):
         wilson_interval(1, 10, z=0.0)
+
+
+def test_paired_rate_difference_interval_hand_worked():
+    # Altman et al. (2000), Table 6.2's counts: 14 both, 5 first only, 0 second only, 22 neither
+    # (n 41). Rates 19/41 = 0.463415 and 14/41 = 0.341463; Wilson [0.320560, 0.612538] and
+    # [0.215586, 0.494504]; A = 14 * 22 - 0 = 308 > n / 2, so 308 - 20.5 = 287.5 over
+    # sqrt(19 * 22 * 14 * 27) = sqrt(158004): phi = 0.723276. d = 5 / 41 = 0.121951;
+    # lo = d - sqrt(0.142855^2 - 2 phi 0.142855 * 0.153041 + 0.153041^2) = 0.011481,
+    # hi = d + sqrt(0.149123^2 - 2 phi 0.149123 * 0.125877 + 0.125877^2) = 0.226494.
+    d, lo, hi = paired_rate_difference_interval(14, 5, 0, 22)
+    assert d == pytest.approx(5 / 41)
+    assert lo == pytest.approx(0.011481, abs=1e-6) and hi == pytest.approx(0.226494, abs=1e-6)
+    # the same rates as independent samples: wider on both sides
+    _, lo_u, hi_u = rate_difference_interval(19, 41, 14, 41)
+    assert lo_u < lo - 0.05 and hi_u > hi + 0.05
+    # no discordant world does not collapse the interval to a point
+    d, lo, hi = paired_rate_difference_interval(5, 0, 0, 5)
+    assert d == 0.0 and lo == pytest.approx(-hi) and 0.1 < hi < 0.3
+    # A = 0 (phi 0): the unpaired interval; A < 0 (discordance above chance): wider than it
+    assert paired_rate_difference_interval(2, 2, 2, 2) == pytest.approx(
+        rate_difference_interval(4, 8, 4, 8)
+    )
+    assert paired_rate_difference_interval(1, 3, 3, 1)[2] > rate_difference_interval(4, 8, 4, 8)[2]
+    # many worlds: the paired Wald interval d +- 1.96 sqrt((b + c) / n^2 - (b - c)^2 / n^3)
+    d, lo, hi = paired_rate_difference_interval(6000, 800, 600, 2600)
+    half = 1.96 * math.sqrt(1400 / 1e8 - 200**2 / 1e12)
+    assert lo == pytest.approx(0.02 - half, abs=2e-5) and hi == pytest.approx(
+        0.02 + half, abs=2e-5
+    )
+    assert all(math.isnan(v) for v in paired_rate_difference_interval(0, 0, 0, 0))
+    with pytest.raises(ValueError, match='paired counts'):
+        paired_rate_difference_interval(1, -1, 0, 0)
 
 
 def test_rate_difference_interval_hand_worked():

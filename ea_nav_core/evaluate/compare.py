@@ -9,8 +9,11 @@ other way round).
 Both evaluations must have run the same held-out worlds (``ea-nav eval`` draws them from the
 same seeds): episodes found in only one are counted and left out, never paired across worlds.
 
-The interval treats the two rates as independent, so for two checkpoints on the same worlds it
-is conservative; the discordant counts are what a sign test would use.
+The interval is Newcombe's for paired data (``metrics.paired_rate_difference_interval``); the
+JSON summary also keeps his wider interval for independent samples (``lo`` / ``hi``), which
+these reports gave until 2026-12-24. A table where A or B holds no episode of its method (Table
+5 has no reactive rows) is left out with a line that says so; an error only when no table can
+be paired.
 """
 
 from __future__ import annotations
@@ -29,6 +32,10 @@ TABLES = {
 }
 # what a higher rate of the flag means for A
 HIGHER_IS_BETTER = {'success': True, 'route_match': True, 'collided': False, 'timeout': False}
+
+
+class MethodMissingError(ValueError):
+    """An episode file holds no episode of the method asked for."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +66,7 @@ def load_episodes(path: str | Path, method: str, flags: tuple[str, ...]) -> list
         raise ValueError(f'{path}: missing columns {sorted(missing)}')
     methods = sorted({r['method'] for r in rows})
     if method not in methods:
-        raise ValueError(f'{path}: no episodes of method {method!r}; it holds {methods}')
+        raise MethodMissingError(f'{path}: no episodes of method {method!r}; it holds {methods}')
     out = []
     for r in rows:
         if r['method'] != method:
@@ -110,7 +117,7 @@ def compare_table(
     cells = sorted({x.cell for x, _ in pairs})
     headers = ['Cell', 'n']
     for flag in flags:
-        headers += [f'{flag} A', f'{flag} B', 'A - B, pp [95 %]', 'A better / B better']
+        headers += [f'{flag} A', f'{flag} B', 'A - B, pp [paired 95 %]', 'A better / B better']
     rows, pooled = [], {}
     for cell in [*cells, None]:
         sel = [p for p in pairs if cell is None or p[0].cell == cell]
@@ -118,7 +125,8 @@ def compare_table(
         for flag in flags:
             r = paired_row(sel, flag)
             better_a, better_b = _won_lost(r, flag)
-            row += [fmt_pct(r['a']), fmt_pct(r['b']), fmt_diff(r['d'], r['lo'], r['hi'])]
+            row += [fmt_pct(r['a']), fmt_pct(r['b'])]
+            row.append(fmt_diff(r['d'], r['lo_paired'], r['hi_paired']))
             row.append(f'{better_a} / {better_b}')
             if cell is None:
                 pooled[flag] = r
@@ -145,22 +153,31 @@ def compare(
     for d in (dir_a, dir_b):
         if not d.is_dir():
             raise FileNotFoundError(f'compare: {d} is not a directory (an ea-nav eval --out)')
-    sections, summary = [], {}
+    sections, summary, left_out = [], {}, []
     for table in tables:
         name = f'{table}_episodes.csv'
         if not ((dir_a / name).exists() and (dir_b / name).exists()):
             continue
-        text, pooled = compare_table(dir_a, dir_b, table, method_a, method_b)
+        try:
+            text, pooled = compare_table(dir_a, dir_b, table, method_a, method_b)
+        except MethodMissingError as exc:
+            left_out.append(exc)
+            continue
         sections.append(text)
         summary[table] = pooled
+    if not sections and left_out:
+        raise left_out[0]
     if not sections:
         raise FileNotFoundError(
             f'compare: {dir_a} and {dir_b} share no *_episodes.csv of {sorted(TABLES)}'
         )
+    sections += [f'Left out: {exc}.\n' for exc in left_out]
     head = (
         f'# {dir_a} ({method_a}) against {dir_b} ({method_b})\n\n'
         'Paired by world kind, world seed and body. Rates in %; A - B in percentage points '
-        "with Newcombe's 95 % interval (conservative for paired episodes); the last column of "
-        'each flag counts the worlds where only one of the two did better.\n\n'
+        "with Newcombe's 95 % interval for paired data (his hybrid score method; until "
+        '2026-12-24 these reports gave his wider interval for independent samples, which the '
+        'JSON summary keeps as lo / hi); the last column of each flag counts the worlds where '
+        'only one of the two did better.\n\n'
     )
     return head + '\n'.join(sections), summary

@@ -59,8 +59,9 @@ EMBODIMENT_KINDS = ('gap', 'overhang', 'curb')
 BODY_SIZES = ('Body', 'Body+', 'Body++')
 _CI_NOTE = (
     'Rates in % with their Wilson 95 % interval in brackets; differences in percentage points '
-    "with Newcombe's 95 % interval (hybrid Wilson score; it treats the two methods as "
-    'independent, which is conservative for methods run on the same worlds).'
+    "with Newcombe's hybrid Wilson score 95 % interval, paired by world (his method for paired "
+    'data: every method runs on the same worlds, and the verdicts use it); "unpaired" columns '
+    'give the interval that treats the two methods as independent (wider, conservative).'
 )
 
 
@@ -107,13 +108,18 @@ def paired_effect(a: list, b: list, flag: str = 'success') -> dict:
 
 
 def _verdict(effect: dict, better: str = 'higher') -> str:
+    """What the paired interval of ``effect`` (``metrics.paired_difference``) resolves."""
     if effect['d'] != effect['d']:
         return 'undefined'
-    if effect['lo'] > 0:
-        return f'{better} (interval above 0)'
-    if effect['hi'] < 0:
-        return f'{"lower" if better == "higher" else "higher"} (interval below 0)'
-    return 'no difference resolved at this n (interval contains 0)'
+    if effect['lo_paired'] > 0:
+        return f'{better} (paired interval above 0)'
+    if effect['hi_paired'] < 0:
+        return f'{"lower" if better == "higher" else "higher"} (paired interval below 0)'
+    return 'no difference resolved at this n (paired interval contains 0)'
+
+
+def _paired(effect: dict) -> str:
+    return fmt_diff(effect['d'], effect['lo_paired'], effect['hi_paired'])
 
 
 def _cell_log(log, label: str, s: dict) -> None:
@@ -296,9 +302,10 @@ def _effects_section(
                     sr['n'],
                     fmt_rate(sa, sr['n']),
                     fmt_rate(sb, sr['n']),
+                    _paired(sr),
                     fmt_diff(sr['d'], sr['lo'], sr['hi']),
                     f'{sr["a_only"]} / {sr["b_only"]}',
-                    fmt_diff(cr['d'], cr['lo'], cr['hi']),
+                    _paired(cr),
                     _verdict(sr),
                 ]
             )
@@ -314,10 +321,11 @@ def _effects_section(
                     'n',
                     f'SR {NAV_METHODS[a]}',
                     f'SR {NAV_METHODS[b]}',
-                    'Delta SR (pp)',
+                    'Delta SR (pp), paired 95 %',
+                    'Delta SR, unpaired 95 %',
                     'Worlds won (first / second)',
-                    'Delta CR (pp)',
-                    'SR verdict',
+                    'Delta CR (pp), paired 95 %',
+                    'SR verdict (paired)',
                 ],
                 rows,
             )
@@ -333,7 +341,7 @@ def _effects_section(
             goal.append(
                 f'- `{kind}`: SR {fmt_pct(sa)} vs {fmt_pct(sb)} % (goal w/ corr >= 1.25x w/o: '
                 f'{"met" if sr_ok else "not met"} on the point estimates; difference '
-                f'{fmt_diff(eff["d"], eff["lo"], eff["hi"])} pp: {_verdict(eff)}); CR '
+                f'{_paired(eff)} pp, paired: {_verdict(eff)}); CR '
                 f'{fmt_pct(ca)} vs {fmt_pct(cb)} % (goal at most half: '
                 f'{"met" if ca <= 0.5 * cb else "not met"})'
             )

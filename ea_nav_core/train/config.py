@@ -107,7 +107,7 @@ class TrainConfig:
         if self.heads_only and (self.stage != 'finetune' or not self.init_from):
             raise ValueError(
                 'train.heads_only trains the two heads of a trained policy: it needs '
-                "--stage finetune and --init-from (a checkpoint whose plans it keeps)"
+                '--stage finetune and --init-from (a checkpoint whose plans it keeps)'
             )
         if self.lr_min > self.lr_max:
             raise ValueError(
