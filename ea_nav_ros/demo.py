@@ -436,6 +436,12 @@ def _parser() -> argparse.ArgumentParser:
         '--max-wall-seconds', type=float, default=120.0, help='wall time limit per episode [s]'
     )
     parser.add_argument(
+        '--baseline',
+        action='store_true',
+        help='with --seeds: also run the depth-only reactive baseline on the same worlds and '
+        "bodies (no ROS, deterministic) and print its counts beside the node's",
+    )
+    parser.add_argument(
         '--real-time-factor',
         type=float,
         default=0.0,
@@ -576,6 +582,14 @@ def _report_seeds(args, seeds: list[int], per_seed: dict, checkpoint: Path, trai
         'totals': totals,
         'episodes': episodes,
     }
+    if args.baseline:
+        from ea_nav_ros.demo_baseline import baseline_lines, reactive_baseline
+
+        scales = {'small': args.small, 'large': args.large}
+        summary['baseline'] = reactive_baseline(
+            args.world, seeds, args.robot, scales, args.max_seconds
+        )
+        print('\n'.join(baseline_lines(totals, summary['baseline'])))
     (args.out / 'summary.json').write_text(json.dumps(summary, indent=1))
     print(f'wrote {args.out / "summary.json"} and {len(seeds)} seed_<n>/ folders')
 
@@ -591,6 +605,8 @@ def main(argv: list[str] | None = None) -> int:
         seeds = parse_seeds(args.seeds) if args.seeds is not None else None
     except ValueError as exc:
         parser.error(f'--seeds: {exc}')
+    if args.baseline and seeds is None:
+        parser.error('--baseline compares totals over --seeds (e.g. --seeds 0 for one world)')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     checkpoint = Path(args.checkpoint)
     if not checkpoint.is_file():
