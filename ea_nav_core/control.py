@@ -445,6 +445,7 @@ def plan_and_decide(
     scan=None,
     yaw: float | None = None,
     reset_history: Callable[[], Any] | None = None,
+    xy=None,
 ):
     """One tick: ``precheck``, and only when the tick needs a plan
     ``plan = step(**settings.policy_kwargs())`` (``Policy.step`` with the frames, goal,
@@ -457,10 +458,15 @@ def plan_and_decide(
     ``reset_history`` the policy's ``reset``): the tick's plan is made from the current frame
     alone (history reset before it), scored (``heading_scan.plan_score``) and handed to the
     scan; while the scan returns a turn, that is the command (state ``scanning``). The tick it
-    ends, the plan is decided as usual (its history is not full yet: the robot holds still)."""
+    ends, the plan is decided as usual (its history is not full yet: the robot holds still).
+    With ``xy`` (the odometry position, m) a finished scan that has ``StallSettings`` watches
+    the body's progress and starts again when it is stuck (``HeadingScan.watch``)."""
     early = precheck(goal_base_xy, stale, settings)
     if early is not None:
         return early, None
+    if scan is not None and xy is not None and not scan.active:
+        gx, gy = (float(c) for c in goal_base_xy)
+        scan.watch(xy, yaw, math.hypot(gx, gy))
     scanning = scan is not None and scan.active
     if scanning:
         reset_history()

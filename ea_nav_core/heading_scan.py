@@ -30,6 +30,17 @@ Each phase has a tick limit (``max_ticks``; a turn the depth guard holds back mu
 robot): when it runs out the scan ends and the policy drives from wherever the body faces.
 The score is computed from the policy's plan for the current frame alone (the caller resets the
 policy's history each scanning tick), the input the policy sees at the start of any episode.
+
+Looking around again when stuck (``StallSettings``, off unless given; tried 2026-12-24 on
+fresh hard and indoor worlds and not adopted: reports/tried_stall_rescan/). After the scan is done,
+``HeadingScan.watch(xy, yaw, goal_distance_m)`` is called once per tick with the odometry
+position: when the body's net displacement over the last ``window_s`` is under
+``min_progress_fraction`` of what the speed limit would cover in that time (held by the depth
+guard in front of clutter, a plan standing still, turning back and forth on the spot) and the
+goal is farther than ``min_goal_distance_m``, the scan starts again, at most ``max_rescans``
+times per goal. A re-scan always turns the full circle (the heading it stalled at is not
+accepted however it scores), and the headings within ``avoid_halfwidth_rad`` of the one it
+stalled at are chosen only when no other heading scores above -1 (risk-free).
 """
 
 from __future__ import annotations
@@ -47,6 +58,7 @@ __all__ = [
     'TRIED_SCAN_GOAL_MARGIN',
     'HeadingScan',
     'ScanSettings',
+    'StallSettings',
     'plan_score',
 ]
 
@@ -88,6 +100,37 @@ class ScanSettings:
         return int(math.ceil(2.0 * 2.0 * math.pi / self.rate_rad_s / self.dt_s))
 
 
+@dataclass(frozen=True)
+class StallSettings:
+    """When a body counts as stuck and looks around again (module docstring)."""
+
+    max_linear_speed: float  # m/s, the body's limit: the scale of 'progress'
+    window_s: float = 8.0  # progress is the net displacement over this long
+    min_progress_fraction: float = 0.15  # of max_linear_speed x window_s; less is a stall
+    max_rescans: int = 2  # per goal
+    min_goal_distance_m: float = 1.2  # closer to the goal: no re-scan (goal capture's business)
+    avoid_halfwidth_rad: float = math.radians(30.0)  # about the stalled heading; 0: off
+    dt_s: float = 0.1  # the control period
+
+    def __post_init__(self) -> None:
+        for name in ('max_linear_speed', 'window_s', 'dt_s'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f'stall {name} must be finite and > 0, got {value!r}')
+        if not (0.0 <= self.min_progress_fraction <= 1.0):
+            raise ValueError('stall min_progress_fraction must be in [0, 1]')
+        if self.max_rescans < 0:
+            raise ValueError('stall max_rescans must be >= 0')
+
+    @property
+    def window_ticks(self) -> int:
+        return max(1, int(round(self.window_s / self.dt_s)))
+
+    @property
+    def min_progress_m(self) -> float:
+        return self.min_progress_fraction * self.max_linear_speed * self.window_s
+
+
 def plan_score(actions, distances, max_linear_speed: float, risk_threshold_m: float) -> float:
     """The plan's mean forward speed over its horizon / ``max_linear_speed``; -1 when Spatial
     Perception predicts less than ``risk_threshold_m`` anywhere along it."""
@@ -100,8 +143,9 @@ def plan_score(actions, distances, max_linear_speed: float, risk_threshold_m: fl
 class HeadingScan:
     """One goal's look-around (module docstring); ``reset`` for the next goal."""
 
-    def __init__(self, settings: ScanSettings):
+    def __init__(self, settings: ScanSettings, stall: StallSettings | None = None):
         self.settings = settings
+        self.stall = stall
         self.reset()
 
     @classmethod
@@ -111,24 +155,55 @@ class HeadingScan:
         dt_s: float = 0.1,
         goal_margin: float = 0.0,
         accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE,
+        stall: StallSettings | None = None,
     ) -> HeadingScan:
         """The scan the node and the evaluation run: ``DEFAULT_SCAN_RATE_FRACTION`` of the
         body's angular limit, ``dt_s`` its control period, ``goal_margin`` and
-        ``accept_score`` as in ``ScanSettings``."""
+        ``accept_score`` as in ``ScanSettings``; ``stall``: look around again when stuck
+        (``StallSettings``; None: once per goal)."""
         rate = DEFAULT_SCAN_RATE_FRACTION * float(max_angular_speed)
         settings = ScanSettings(
             rate_rad_s=rate, dt_s=dt_s, goal_margin=goal_margin, accept_score=accept_score
         )
-        return cls(settings)
+        return cls(settings, stall)
 
     def reset(self) -> None:
-        self.phase = 'start'  # start -> turning -> facing -> done
+        """A new goal: the look-around from its start, the re-scan count back to 0."""
+        self._begin('start', None)
+        self.rescans = 0
+
+    def _begin(self, phase: str, avoid_yaw: float | None) -> None:
+        self.phase = phase  # start -> turning -> facing -> done
         self.best_yaw: float | None = None
         self.best_score = -math.inf
         self.scores: list[tuple[float, float, float]] = []  # (yaw, score, |yaw - goal yaw|)
         self._turned = 0.0
         self._last_yaw: float | None = None
         self._ticks = 0
+        self._avoid_yaw = avoid_yaw  # a re-scan: the heading the body stalled at
+        self._track: list[tuple[float, float]] = []  # positions since the scan was done
+
+    def watch(self, xy, yaw: float, goal_distance_m: float) -> bool:
+        """After the scan is done: note this tick's odometry position (x, y) m; True when the
+        body is stuck (``StallSettings``) and the scan has started again (``active``)."""
+        st = self.stall
+        if st is None or self.active or self.rescans >= st.max_rescans:
+            return False
+        x, y = (float(c) for c in xy)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return False
+        self._track.append((x, y))
+        n = st.window_ticks
+        if len(self._track) > n + 1:
+            del self._track[0]
+        if len(self._track) < n + 1 or not goal_distance_m > st.min_goal_distance_m:
+            return False
+        (x0, y0) = self._track[0]
+        if math.hypot(x - x0, y - y0) >= st.min_progress_m:
+            return False
+        self.rescans += 1
+        self._begin('turning', float(yaw) if st.avoid_halfwidth_rad > 0 else None)
+        return True
 
     @property
     def active(self) -> bool:
@@ -140,8 +215,15 @@ class HeadingScan:
         self.scores.append((yaw, score, off))
         if score > self.best_score:
             self.best_score = score
-        floor = self.best_score - self.settings.goal_margin
-        self.best_yaw = min((o, y) for y, s, o in self.scores if s >= floor)[1]
+        candidates = self.scores
+        if self._avoid_yaw is not None:
+            half = self.stall.avoid_halfwidth_rad
+            away = [r for r in self.scores if abs(wrap_angle(r[0] - self._avoid_yaw)) > half]
+            if any(r[1] > -1.0 for r in away):
+                candidates = away
+        best = max(r[1] for r in candidates)
+        floor = best - self.settings.goal_margin
+        self.best_yaw = min((o, y) for y, s, o in candidates if s >= floor)[1]
 
     def update(
         self, yaw: float, score: float, goal_yaw: float | None = None
@@ -165,6 +247,8 @@ class HeadingScan:
             self.phase, self._last_yaw, self._ticks = 'turning', yaw, 0
             return 0.0, s.rate_rad_s
         if self.phase == 'turning':
+            if self._last_yaw is None:  # a re-scan starts here (``watch``)
+                self._last_yaw = yaw
             self._turned += abs(wrap_angle(yaw - self._last_yaw))
             self._last_yaw = yaw
             self._record(yaw, score, goal_yaw)

@@ -126,3 +126,76 @@ def test_control_tick_scans_with_fresh_history_then_decides_as_usual():
     assert d.state != State.SCANNING  # the tick the scan ends is decided from the plan
     d, _ = plan_and_decide(step, (3.0, 0.0), [], settings, scan, 0.0, lambda: 1 / 0)
     assert d.state == State.DRIVING and d.cmd == (0.06, 0.0)  # done: no more resets
+
+
+def stall_scan(**kwargs):
+    from ea_nav_core.heading_scan import StallSettings
+
+    stall = StallSettings(max_linear_speed=0.5, window_s=1.0, dt_s=0.1, **kwargs)
+    scan = HeadingScan(ScanSettings(rate_rad_s=1.0), stall)
+    assert scan.update(0.0, 0.9) is None  # a good start: no scan, the watch begins
+    return scan
+
+
+def test_a_stuck_body_looks_around_again_at_most_max_rescans_times():
+    scan = stall_scan(max_rescans=1)  # stuck: < 0.15 x 0.5 m/s x 1 s = 0.075 m in 10 ticks
+    moved = [scan.watch((0.01 * i, 0.0), 0.0, 5.0) for i in range(10)]
+    assert not any(moved) and not scan.active  # the window is not full yet
+    assert scan.watch((0.07, 0.0), 0.0, 5.0) and scan.active and scan.rescans == 1
+    # a re-scan turns the whole circle: the heading it stalled at is not accepted
+    assert scan.update(0.0, 0.95) == (0.0, 1.0)
+    cmds, _ = run_scan(scan, lambda yaw: 0.9)
+    assert sum(abs(c[1]) for c in cmds) * 0.1 >= 2 * math.pi - 0.2
+    # done again; stuck again, but the one re-scan this goal had is spent
+    assert not any(scan.watch((0.0, 0.0), 0.0, 5.0) for _ in range(30)) and not scan.active
+    scan.reset()  # a new goal: the count starts again
+    assert scan.rescans == 0
+
+
+def test_progress_or_a_near_goal_is_not_a_stall():
+    scan = stall_scan()
+    # 0.08 m in 10 ticks is progress (>= 0.075 m)
+    assert not any(scan.watch((0.008 * i, 0.0), 0.0, 5.0) for i in range(40))
+    near = stall_scan(min_goal_distance_m=1.0)
+    assert not any(near.watch((0.0, 0.0), 0.0, 0.9) for _ in range(40))  # goal capture's job
+    assert not any(near.watch((float('nan'), 0.0), 0.0, 5.0) for _ in range(40))
+
+
+def test_a_rescan_avoids_the_heading_it_stalled_at_unless_nothing_else_is_free():
+    def stalled_at_zero(scores):
+        scan = stall_scan(avoid_halfwidth_rad=math.radians(30.0))
+        assert any(scan.watch((0.0, 0.0), 0.0, 5.0) for _ in range(11))
+        _, yaw = run_scan(scan, scores)
+        return wrap_deg(yaw)
+
+    # the stalled heading scores best, +70..+110 deg next: it faces that band
+    faced = stalled_at_zero(
+        lambda y: 0.9 if abs(wrap_deg(y)) < 20 else 0.5 if abs(wrap_deg(y) - 90) < 20 else -1.0
+    )
+    assert 58 <= faced <= 112
+    # nothing else is risk-free: back to the stalled heading
+    assert abs(stalled_at_zero(lambda y: 0.9 if abs(wrap_deg(y)) < 20 else -1.0)) < 12
+
+
+def test_control_tick_rescans_a_stuck_body_from_its_odometry():
+    from ea_nav_core.heading_scan import StallSettings
+
+    policy = ForwardPolicy(speed=0.3)
+    settings = ControlSettings(max_linear_speed=0.5, max_angular_speed=1.0)
+    stall = StallSettings(max_linear_speed=0.5, window_s=1.0, dt_s=0.1)
+    scan = HeadingScan(ScanSettings(rate_rad_s=0.75, accept_score=0.5), stall)
+    states = []
+    for t in range(20):  # it does not move (held), the goal 4 m ahead
+        decision, _ = plan_and_decide(
+            lambda t=t, **kw: policy.step(None, None, (4.0, 0.0), None, 0.1 * t, **kw),
+            (4.0, 0.0),
+            [],
+            settings,
+            scan=scan,
+            yaw=0.0,
+            reset_history=policy.reset,
+            xy=(1.0, 2.0),
+        )
+        states.append(decision.state)
+    assert states[0] != State.SCANNING  # the start heading scored well
+    assert states[-1] == State.SCANNING and scan.rescans == 1

@@ -30,6 +30,10 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
 - ``ours_scan_goal``: ``ours_scan`` whose scan, among the headings scoring within
   ``heading_scan.TRIED_SCAN_GOAL_MARGIN`` of the best, faces the one closest to the goal
   (``ScanSettings.goal_margin``; off by default);
+- ``ours_scan_rescan``: ``ours_scan`` that looks around again when the body is stuck
+  (``heading_scan.StallSettings``' defaults: net displacement under 15 % of the speed limit's
+  in 8 s, at most twice a goal, the stalled heading +-30 deg avoided);
+  ``ours_scan_rescan_any``: the same with no heading avoided (tried 2026-12-24, late night);
 - ``ours_notoken``: the token-free model with correction (only with ``no_token_checkpoint``);
 - ``reactive``: the depth-only reactive baseline;
 - ``expert``: the privileged expert (true map and pose), the upper bound.
@@ -57,6 +61,8 @@ METHODS = (
     'ours_scan_goal',
     'ours_scan_stoponly',
     'ours_scan_nocorr',
+    'ours_scan_rescan',
+    'ours_scan_rescan_any',
     'ours_notoken',
     'reactive',
     'expert',

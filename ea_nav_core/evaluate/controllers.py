@@ -22,7 +22,7 @@ from ea_nav_core.control import (
 )
 from ea_nav_core.embodiment import RobotProfile
 from ea_nav_core.evaluate.reactive import ReactiveController
-from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE, HeadingScan
+from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE, HeadingScan, StallSettings
 from ea_nav_core.sim.expert import Expert
 
 __all__ = [
@@ -102,6 +102,7 @@ class PolicyController:
         start_scan: bool = False,
         scan_goal_margin: float = 0.0,
         scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE,
+        stall_rescan: StallSettings | None = None,
     ):
         self.policy = policy
         self.profile = profile
@@ -124,6 +125,7 @@ class PolicyController:
                 profile.max_angular_speed,
                 goal_margin=scan_goal_margin,
                 accept_score=scan_accept_score,
+                stall=stall_rescan,
             )
         self.last_plan = None
         self.last_decision: ControlDecision | None = None
@@ -151,6 +153,7 @@ class PolicyController:
             scan=self.scan,
             yaw=obs.odom_pose[2],
             reset_history=self.policy.reset,
+            xy=obs.odom_pose[:2],
         )
         if self.guard is not None:
             decision = self.guard.apply(decision, obs.depth_m, obs.odom_pose, obs.stamp_s)

@@ -51,6 +51,8 @@ NAV_METHODS = {
     'ours_scan_goal': 'Ours (look around first, the best heading nearest the goal)',
     'ours_scan_stoponly': 'Ours (look around first, stop-turn only)',
     'ours_scan_nocorr': 'Ours (look around first, w/o corr)',
+    'ours_scan_rescan': 'Ours (look around first and again when stuck)',
+    'ours_scan_rescan_any': 'Ours (look around first and again when stuck, any heading)',
     'ours_notoken': 'Ours (w/o embodiment token, w/ corr)',
     'reactive': 'Depth-only reactive',
     'expert': 'Privileged expert (upper bound)',
@@ -282,6 +284,8 @@ def _effects_section(
         ('ours_scan_goal', 'ours_scan', "the scan's preference for the goal's direction"),
         ('ours_scan', 'ours_scan_stoponly', "the correction head's own effect, as the node runs"),
         ('ours_scan', 'ours_scan_nocorr', 'correction + stop turn together, as the node runs'),
+        ('ours_scan_rescan', 'ours_scan', 'looking around again when stuck'),
+        ('ours_scan_rescan_any', 'ours_scan', 'looking around again when stuck, any heading'),
     ]
     effects: dict = {}
     for a, b, what in pairs:

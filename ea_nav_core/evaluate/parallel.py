@@ -14,6 +14,7 @@ Jobs: ``EpisodeJob`` -> ``closed_loop.EpisodeOutcome`` (:func:`run_episode_job`)
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -52,6 +53,10 @@ class PolicySpec:
     start_scan: bool = False  # look around before driving (``ea_nav_core.heading_scan``)
     scan_goal_margin: float = 0.0  # ``heading_scan.ScanSettings.goal_margin``
     scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE  # ``ScanSettings.accept_score``
+    # look around again when stuck (``heading_scan.StallSettings``' defaults); the avoided
+    # half-width about the stalled heading in degrees (0: off)
+    stall_rescan: bool = False
+    stall_avoid_deg: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -143,6 +148,18 @@ def make_controller(method: str, profile, world, image_size: int):
         start_scan=spec.start_scan,
         scan_goal_margin=spec.scan_goal_margin,
         scan_accept_score=spec.scan_accept_score,
+        stall_rescan=_stall_settings(spec, profile),
+    )
+
+
+def _stall_settings(spec: PolicySpec, profile):
+    if not spec.stall_rescan:
+        return None
+    from ea_nav_core.heading_scan import StallSettings
+
+    return StallSettings(
+        max_linear_speed=profile.max_linear_speed,
+        avoid_halfwidth_rad=math.radians(spec.stall_avoid_deg),
     )
 
 
