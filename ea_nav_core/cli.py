@@ -211,6 +211,35 @@ def _route_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _timeouts(args: argparse.Namespace) -> int:
+    import csv
+
+    from ea_nav_core.atomic_files import write_text_atomic
+    from ea_nav_core.evaluate.timeouts import NEEDED_COLUMNS, timeout_markdown, timeout_summary
+
+    path = Path(args.csv)
+    if not path.is_file():
+        raise SystemExit(f'[ea-nav timeouts] no such episode CSV: {path}')
+    with path.open(newline='') as f:
+        rows = list(csv.DictReader(f))
+    missing = sorted(set(NEEDED_COLUMNS) - set(rows[0] if rows else ()))
+    if missing:
+        raise SystemExit(
+            f'[ea-nav timeouts] {path} lacks the columns {missing} (an *_episodes.csv of '
+            'ea-nav eval; evaluations before 2026-12-24 did not write them)'
+        )
+    if args.method:
+        rows = [r for r in rows if r['method'] in args.method]
+        if not rows:
+            raise SystemExit(f'[ea-nav timeouts] {path} has no rows of method {args.method}')
+    text = timeout_markdown(timeout_summary(rows))
+    print(text)
+    if args.out:
+        write_text_atomic(Path(args.out), text + '\n')
+        print(f'[ea-nav timeouts] wrote {args.out}')
+    return 0
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     import torch
 
@@ -317,6 +346,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rv.add_argument('--out', default='', help='also write the Markdown table here')
     rv.set_defaults(func=_route_view)
+
+    to = sub.add_parser('timeouts', help='why the episodes of an evaluation timed out, per cell')
+    to.add_argument('csv', help='table4_navigation_episodes.csv (or table5_...) of an ea-nav eval')
+    to.add_argument('--method', nargs='+', default=None, help='only these methods')
+    to.add_argument('--out', default='', help='also write the Markdown table here')
+    to.set_defaults(func=_timeouts)
 
     cal = sub.add_parser('calibrate', help='choose tau on validation episodes, store it')
     cal.add_argument('--checkpoint', required=True, help='.safetensors to calibrate')

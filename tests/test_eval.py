@@ -161,6 +161,8 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'Wilson 95 %',
         '[0.0, 79.3]',  # 0 of 1 episode: the Wilson interval, not a bare 0 %
         'Stop-turn ticks',
+        '## Why the timeouts',
+        '| Method | Body | World | n | Timeouts | standing |',
     ):
         assert text in table4, text
     table2 = (out / 'table2_perception.md').read_text()
@@ -184,6 +186,8 @@ def test_minimal_evaluation_writes_every_table(checkpoints, tmp_path):
         'ours_scan_goal',
         'ours_scan_stoponly',
         'ours_scan_nocorr',
+        'ours_scan_rescan',
+        'ours_scan_rescan_any',
         'ours_notoken',
         'expert',
         'reactive',

@@ -67,6 +67,9 @@ class EpisodeOutcome:
     stops: int = 0  # ticks where the plan was risky and no bin was feasible (no forward motion)
     risky_ticks: int = 0  # ticks whose raw plan was flagged risky (with or without correction)
     still_ticks: int = 0  # ticks commanding (almost) no motion with the goal still far (STILL_*)
+    guarded_ticks: int = 0  # ticks whose command the depth guard replaced (state 'guarded')
+    scan_ticks: int = 0  # ticks spent looking around (state 'scanning')
+    final_goal_m: float = math.nan  # distance from the last true position to the goal
 
     @property
     def stalled(self) -> bool:
@@ -90,6 +93,10 @@ class EpisodeOutcome:
             'stops': self.stops,
             'risky_ticks': self.risky_ticks,
             'still_ticks': self.still_ticks,
+            'guarded_ticks': self.guarded_ticks,
+            'scan_ticks': self.scan_ticks,
+            'straight_m': round(self.straight_m, 3),
+            'final_goal_m': round(self.final_goal_m, 3),
         }
 
 
@@ -144,6 +151,7 @@ def run_episode(
     stops = 0
     risky_ticks = 0
     still_ticks = 0
+    states: dict[str, int] = {}
     collided = arrived = False
     steps = 0
     odom = sim.odometry.as_tuple()
@@ -155,6 +163,10 @@ def run_episode(
         v, w = controller.act(obs)
         if is_still(v, w, goal):
             still_ticks += 1
+        decision = getattr(controller, 'last_decision', None)
+        if decision is not None:
+            state = str(decision.state)
+            states[state] = states.get(state, 0) + 1
         plan = getattr(controller, 'last_plan', None)
         if plan is not None and plan.risky:
             risky_ticks += 1
@@ -195,4 +207,7 @@ def run_episode(
         stops=stops,
         risky_ticks=risky_ticks,
         still_ticks=still_ticks,
+        guarded_ticks=states.get('guarded', 0),
+        scan_ticks=states.get('scanning', 0),
+        final_goal_m=math.hypot(world.goal[0] - traj[-1, 0], world.goal[1] - traj[-1, 1]),
     )

@@ -150,16 +150,15 @@ def navigation_experiment(
                 s = rate_summary(by[(robot, kind, m)])
                 results.setdefault(robot, {}).setdefault(kind, {})[m] = s
                 _cell_log(log, f'{robot} {kind} {m}', s)
-    _write_csv(
-        out / 'table4_navigation_episodes.csv',
-        [{**o.as_row(), 'robot': j.robot} for j, o in zip(jobs, outs, strict=True)],
-    )
+    rows_csv = [{**o.as_row(), 'robot': j.robot} for j, o in zip(jobs, outs, strict=True)]
+    _write_csv(out / 'table4_navigation_episodes.csv', rows_csv)
     effects = {}
     sections = _navigation_intro(cfg, worlds_info)
     for robot in cfg.robot:
         sections.append(f'## `{robot}`')
         sections += _navigation_robot_tables(results[robot], methods, kinds)
         effects[robot] = _effects_section(robot, methods, kinds, by, sections)
+    sections += _timeouts_section(rows_csv)
     png = out / 'table4_navigation.png'
     _navigation_plot(cfg, results, methods, png)
     sections.append(f'![navigation]({png.name})')
@@ -167,6 +166,23 @@ def navigation_experiment(
         out / 'table4_navigation.md', 'Table 4: closed-loop navigation (sim)', sections
     )
     return md, {'results': results, 'effects': effects, 'worlds': worlds_info}
+
+
+def _timeouts_section(rows: list[dict]) -> list[str]:
+    """Why the episodes timed out, per cell (``ea_nav_core.evaluate.timeouts``)."""
+    from ea_nav_core.evaluate.timeouts import timeout_markdown, timeout_summary
+
+    return [
+        '## Why the timeouts',
+        'Each timeout in the first of these causes that applies '
+        '(`ea_nav_core/evaluate/timeouts.py`): *standing* (no motion commanded for half its '
+        'ticks), *guard_held* (the depth guard replaced the command in a quarter of them), '
+        '*blocked* (risky with no feasible bin in a quarter), *nearly_there* (ended within a '
+        'quarter of the start-goal distance), *wandering* (drove at least that distance), '
+        '*crawling* (the rest: turned, crept or dithered). In brackets: up to three world '
+        'seeds of each, to trace.',
+        timeout_markdown(timeout_summary(rows)),
+    ]
 
 
 def _navigation_jobs(cfg, pool, methods: list[str], exclude: set[int]) -> tuple[list, dict]:

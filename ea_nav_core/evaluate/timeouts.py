@@ -1,0 +1,138 @@
+"""Why closed-loop episodes time out: each timeout put in one of six causes, from its row.
+
+A timeout is an episode that neither arrived nor collided within the step limit
+(``closed_loop.step_limit``). Its row (``EpisodeOutcome.as_row``, or a line of
+``table4_navigation_episodes.csv`` / ``table5_embodiment_episodes.csv``) holds the tick counts
+and distances that tell the kinds apart; the first cause that applies is the episode's:
+
+==============  =========================================================================
+cause           the row
+==============  =========================================================================
+standing        ``still_ticks`` >= half the steps: it commanded no motion with the goal
+                far (``EpisodeOutcome.stalled``)
+guard_held      ``guarded_ticks`` >= a quarter of the steps: the depth guard replaced the
+                policy's command that often (``ea_nav_core.safety``)
+blocked         ``stops`` >= a quarter of the steps: risky plans with no feasible
+                correction bin, turned in place (state ``blocked``)
+nearly_there    ``final_goal_m`` <= a quarter of ``straight_m``: most of the way done and
+                out of time (slow, or circling near the goal)
+wandering       ``path_length_m`` >= ``straight_m``: drove at least the start-goal distance
+                and did not get there (loops, a wrong way, back and forth along a wall)
+crawling        the rest: covered less than the start-goal distance in twice its time at the
+                speed limit (turning on the spot, creeping, dithering)
+==============  =========================================================================
+
+The fractions are ``STANDING_FRACTION``, ``GUARD_FRACTION``, ``BLOCKED_FRACTION`` and
+``NEARLY_THERE_FRACTION``. ``ea-nav timeouts CSV`` prints the table for a finished evaluation;
+Table 4's report has it too. Rows written before 2026-12-24 lack ``guarded_ticks``,
+``straight_m`` and ``final_goal_m``: ``timeout_cause`` names what is missing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+
+__all__ = [
+    'CAUSES',
+    'NEEDED_COLUMNS',
+    'timeout_cause',
+    'timeout_summary',
+    'timeout_markdown',
+]
+
+CAUSES = ('standing', 'guard_held', 'blocked', 'nearly_there', 'wandering', 'crawling')
+STANDING_FRACTION = 0.5
+GUARD_FRACTION = 0.25
+BLOCKED_FRACTION = 0.25
+NEARLY_THERE_FRACTION = 0.25
+NEEDED_COLUMNS = (
+    'method',
+    'world',
+    'seed',
+    'body',
+    'timeout',
+    'steps',
+    'still_ticks',
+    'guarded_ticks',
+    'stops',
+    'path_length_m',
+    'straight_m',
+    'final_goal_m',
+)
+EXAMPLES = 3  # world seeds listed per cause, to trace
+
+
+def _flag(value) -> bool:
+    if isinstance(value, str):
+        return value.strip().lower() in ('true', '1')
+    return bool(value)
+
+
+def timeout_cause(row: Mapping) -> str | None:
+    """The cause of a timed-out episode (module docstring), None for one that did not time
+    out. ``row``: an episode row, values as written (strings from a CSV) or as computed."""
+    missing = [c for c in NEEDED_COLUMNS if c not in row]
+    if missing:
+        raise KeyError(f'episode row lacks {missing} (an evaluation from before 2026-12-24?)')
+    if not _flag(row['timeout']):
+        return None
+    steps = max(1, int(float(row['steps'])))
+    if float(row['still_ticks']) >= STANDING_FRACTION * steps:
+        return 'standing'
+    if float(row['guarded_ticks']) >= GUARD_FRACTION * steps:
+        return 'guard_held'
+    if float(row['stops']) >= BLOCKED_FRACTION * steps:
+        return 'blocked'
+    straight = float(row['straight_m'])
+    if float(row['final_goal_m']) <= NEARLY_THERE_FRACTION * straight:
+        return 'nearly_there'
+    if float(row['path_length_m']) >= straight:
+        return 'wandering'
+    return 'crawling'
+
+
+def _cell(row: Mapping) -> tuple[str, str, str, str]:
+    """(method, robot, body, world); Table 5's rows name the body by its ``size``."""
+    robot = str(row.get('robot') or row['body'])
+    body = str(row.get('size') or row['body'])
+    return str(row['method']), robot, body, str(row['world'])
+
+
+def timeout_summary(rows: Iterable[Mapping]) -> dict:
+    """{(method, robot, body, world): {'n', 'timeouts', cause: count, 'examples': {cause:
+    [seed, ...]}}} over the rows, in the order the cells first appear."""
+    out: dict = {}
+    for row in rows:
+        cell = out.setdefault(
+            _cell(row),
+            {'n': 0, 'timeouts': 0, **{c: 0 for c in CAUSES}, 'examples': {}},
+        )
+        cell['n'] += 1
+        cause = timeout_cause(row)
+        if cause is None:
+            continue
+        cell['timeouts'] += 1
+        cell[cause] += 1
+        seeds = cell['examples'].setdefault(cause, [])
+        if len(seeds) < EXAMPLES:
+            seeds.append(int(float(row['seed'])))
+    return out
+
+
+def timeout_markdown(summary: dict) -> str:
+    """A Markdown table of ``timeout_summary``: a row per cell, a column per cause (count,
+    then up to three world seeds of it in brackets)."""
+    header = ['Method', 'Body', 'World', 'n', 'Timeouts', *CAUSES]
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for (method, robot, body, world), cell in summary.items():
+        who = robot if robot == body else f'{robot} {body}'
+        cols = []
+        for cause in CAUSES:
+            seeds = cell['examples'].get(cause, [])
+            cols.append(f'{cell[cause]} ({", ".join(map(str, seeds))})' if seeds else '0')
+        lines.append(
+            '| '
+            + ' | '.join([method, who, world, str(cell['n']), str(cell['timeouts']), *cols])
+            + ' |'
+        )
+    return '\n'.join(lines)
