@@ -215,7 +215,13 @@ def _timeouts(args: argparse.Namespace) -> int:
     import csv
 
     from ea_nav_core.atomic_files import write_text_atomic
-    from ea_nav_core.evaluate.timeouts import NEEDED_COLUMNS, timeout_markdown, timeout_summary
+    from ea_nav_core.evaluate.timeouts import (
+        NEEDED_COLUMNS,
+        cause_profile,
+        profile_markdown,
+        timeout_markdown,
+        timeout_summary,
+    )
 
     path = Path(args.csv)
     if not path.is_file():
@@ -232,7 +238,11 @@ def _timeouts(args: argparse.Namespace) -> int:
         rows = [r for r in rows if r['method'] in args.method]
         if not rows:
             raise SystemExit(f'[ea-nav timeouts] {path} has no rows of method {args.method}')
-    text = timeout_markdown(timeout_summary(rows))
+    text = (
+        timeout_markdown(timeout_summary(rows))
+        + '\n\nMedians per cause beside the successes of the same cell:\n\n'
+        + profile_markdown(cause_profile(rows))
+    )
     print(text)
     if args.out:
         write_text_atomic(Path(args.out), text + '\n')

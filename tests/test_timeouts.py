@@ -12,6 +12,8 @@ from ea_nav_core.evaluate.closed_loop import run_episode
 from ea_nav_core.evaluate.timeouts import (
     CAUSES,
     NEEDED_COLUMNS,
+    cause_profile,
+    profile_markdown,
     timeout_cause,
     timeout_markdown,
     timeout_summary,
@@ -26,8 +28,10 @@ def _row(**over):
         'world': 'hard',
         'seed': 7,
         'body': 'turtlebot4',
+        'success': False,
         'timeout': True,
         'steps': 400,
+        'risky_ticks': 200,
         'still_ticks': 6,
         'guarded_ticks': 0,
         'stops': 0,
@@ -127,3 +131,23 @@ def test_summary_and_cli_count_causes_per_cell(tmp_path, capsys):
     bad.write_text('method,world,seed\nours_scan,hard,1\n')
     with pytest.raises(SystemExit, match='guarded_ticks'):
         cli_main(['timeouts', str(bad)])
+
+
+def test_profile_sets_each_cause_beside_the_cells_successes():
+    rows = [
+        _row(seed=1, steps=400, path_length_m=2.0, risky_ticks=300, shortest_m=8.0),
+        _row(seed=2, steps=400, path_length_m=4.0, risky_ticks=100, shortest_m=8.0),
+        _row(seed=3, success=True, timeout=False, steps=200, path_length_m=6.0, risky_ticks=20),
+        _row(seed=4, collided=True, timeout=False, steps=50, path_length_m=1.0),
+    ]
+    prof = cause_profile(rows)[('ours_scan', 'turtlebot4', 'hard')]
+    assert list(prof) == ['success', 'crawling']  # successes first; the collision left out
+    crawl, ok = prof['crawling'], prof['success']
+    assert crawl['episodes'] == 2 and ok['episodes'] == 1
+    assert crawl['m/tick'] == pytest.approx(0.0075)  # median of 0.005 and 0.01
+    assert crawl['risky share'] == pytest.approx(0.5)
+    assert crawl['expert path covered'] == pytest.approx(3.0 / 8.0)
+    assert crawl['detour'] == pytest.approx(8.0 / 6.0)
+    assert ok['expert path covered'] == pytest.approx(1.0)  # no shortest_m: the straight line
+    text = profile_markdown(cause_profile(rows))
+    assert '| ours_scan | turtlebot4 | hard | crawling (2) | 0.0075 | 50 % | 38 % | 1.33 |' in text

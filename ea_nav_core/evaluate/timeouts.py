@@ -24,8 +24,11 @@ crawling        the rest: covered less than the start-goal distance in twice its
 
 The fractions are ``STANDING_FRACTION``, ``GUARD_FRACTION``, ``BLOCKED_FRACTION`` and
 ``NEARLY_THERE_FRACTION``. ``ea-nav timeouts CSV`` prints the table for a finished evaluation;
-Table 4's report has it too. Rows written before 2026-12-24 lack ``guarded_ticks``,
-``straight_m`` and ``final_goal_m``: ``timeout_cause`` names what is missing.
+Table 4's report has it too. ``cause_profile`` puts each cause's medians (metres a tick, share
+of ticks with a risky raw plan, of the expert's path covered, how much longer the expert's path
+is than the straight line) beside the same cell's successes: what a timeout looks like. Rows
+written before 2026-12-24 lack ``guarded_ticks``, ``straight_m`` and ``final_goal_m``:
+``timeout_cause`` names what is missing.
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ __all__ = [
     'timeout_cause',
     'timeout_summary',
     'timeout_markdown',
+    'cause_profile',
+    'profile_markdown',
 ]
 
 CAUSES = ('standing', 'guard_held', 'blocked', 'nearly_there', 'wandering', 'crawling')
@@ -58,6 +63,8 @@ NEEDED_COLUMNS = (
     'path_length_m',
     'straight_m',
     'final_goal_m',
+    'success',
+    'risky_ticks',
 )
 EXAMPLES = 3  # world seeds listed per cause, to trace
 
@@ -135,4 +142,72 @@ def timeout_markdown(summary: dict) -> str:
             + ' | '.join([method, who, world, str(cell['n']), str(cell['timeouts']), *cols])
             + ' |'
         )
+    return '\n'.join(lines)
+
+
+def _median(values: list[float]) -> float:
+    values = sorted(values)
+    if not values:
+        return float('nan')
+    mid = len(values) // 2
+    return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])
+
+
+PROFILE_COLUMNS = ('episodes', 'm/tick', 'risky share', 'expert path covered', 'detour')
+
+
+def _profile_of(row: Mapping) -> dict:
+    steps = max(1, int(float(row['steps'])))
+    path = float(row['path_length_m'])
+    straight = max(1e-6, float(row['straight_m']))
+    expert = float(row.get('shortest_m') or 0.0) or straight
+    return {
+        'm/tick': path / steps,
+        'risky share': float(row['risky_ticks']) / steps,
+        'expert path covered': path / expert,
+        'detour': expert / straight,
+    }
+
+
+def cause_profile(rows: Iterable[Mapping]) -> dict:
+    """{(method, robot, world): {'success' or cause: {column: median}}} with the
+    ``PROFILE_COLUMNS``: episodes, path length per tick, ``risky_ticks`` / steps, path length /
+    the expert's (``shortest_m``; 0 or missing: the straight line), the expert's path / the
+    straight line. Collisions are left out."""
+    groups: dict = {}
+    for row in rows:
+        method, robot, _, world = _cell(row)
+        if _flag(row['success']):
+            key = 'success'
+        else:
+            key = timeout_cause(row)
+            if key is None:
+                continue
+        groups.setdefault((method, robot, world), {}).setdefault(key, []).append(row)
+    out: dict = {}
+    for cell, by_key in groups.items():
+        for key in ('success', *CAUSES):
+            rs = by_key.get(key)
+            if not rs:
+                continue
+            each = [_profile_of(r) for r in rs]
+            med = {c: _median([e[c] for e in each]) for c in PROFILE_COLUMNS[1:]}
+            out.setdefault(cell, {})[key] = {'episodes': len(rs), **med}
+    return out
+
+
+def profile_markdown(profile: dict) -> str:
+    """A Markdown table of ``cause_profile``: a row per cell and cause, successes first."""
+    header = ['Method', 'Body', 'World', 'Episodes', *PROFILE_COLUMNS[1:]]
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for (method, robot, world), by_key in profile.items():
+        for key, med in by_key.items():
+            cols = [
+                f'{key} ({med["episodes"]})',
+                f'{med["m/tick"]:.4f}',
+                f'{100 * med["risky share"]:.0f} %',
+                f'{100 * med["expert path covered"]:.0f} %',
+                f'{med["detour"]:.2f}',
+            ]
+            lines.append('| ' + ' | '.join([method, robot, world, *cols]) + ' |')
     return '\n'.join(lines)
