@@ -217,8 +217,10 @@ def _timeouts(args: argparse.Namespace) -> int:
     from ea_nav_core.atomic_files import write_text_atomic
     from ea_nav_core.evaluate.timeouts import (
         NEEDED_COLUMNS,
+        budget_markdown,
         cause_profile,
         profile_markdown,
+        success_by_budget,
         timeout_markdown,
         timeout_summary,
     )
@@ -243,6 +245,12 @@ def _timeouts(args: argparse.Namespace) -> int:
         + '\n\nMedians per cause beside the successes of the same cell:\n\n'
         + profile_markdown(cause_profile(rows))
     )
+    if args.budget:
+        text += (
+            '\n\nSR % [Wilson 95 %] had each episode been allowed a multiple of its step limit '
+            '(">=": the run stopped some episodes sooner; run it with a larger --max-steps):\n\n'
+            + budget_markdown(success_by_budget(rows, args.budget))
+        )
     print(text)
     if args.out:
         write_text_atomic(Path(args.out), text + '\n')
@@ -360,6 +368,14 @@ def build_parser() -> argparse.ArgumentParser:
     to = sub.add_parser('timeouts', help='why the episodes of an evaluation timed out, per cell')
     to.add_argument('csv', help='table4_navigation_episodes.csv (or table5_...) of an ea-nav eval')
     to.add_argument('--method', nargs='+', default=None, help='only these methods')
+    to.add_argument(
+        '--budget',
+        nargs='+',
+        type=float,
+        default=None,
+        help='also the SR at these multiples of the step limit (from a run with a larger '
+        '--max-steps), e.g. 1 1.5 2',
+    )
     to.add_argument('--out', default='', help='also write the Markdown table here')
     to.set_defaults(func=_timeouts)
 

@@ -8,12 +8,14 @@ import pytest
 
 from ea_nav_core.cli import main as cli_main
 from ea_nav_core.control import ControlDecision, Level, State
-from ea_nav_core.evaluate.closed_loop import run_episode
+from ea_nav_core.evaluate.closed_loop import run_episode, steps_allowed
 from ea_nav_core.evaluate.timeouts import (
     CAUSES,
     NEEDED_COLUMNS,
+    budget_markdown,
     cause_profile,
     profile_markdown,
+    success_by_budget,
     timeout_cause,
     timeout_markdown,
     timeout_summary,
@@ -151,3 +153,36 @@ def test_profile_sets_each_cause_beside_the_cells_successes():
     assert ok['expert path covered'] == pytest.approx(1.0)  # no shortest_m: the straight line
     text = profile_markdown(cause_profile(rows))
     assert '| ours_scan | turtlebot4 | hard | crawling (2) | 0.0075 | 50 % | 38 % | 1.33 |' in text
+
+
+def test_budget_counts_successes_within_a_multiple_of_each_limit():
+    # TurtleBot 4 (0.31 m/s), 3.1 m: the usual limit is (2 x 10 s + 10 s) / 0.1 s = 300 steps
+    assert steps_allowed(3.1, 0.31) == 300 and steps_allowed(3.1, 0.31, factor=2.0) == 600
+    rows = [
+        _row(seed=1, success=True, timeout=False, steps=200, straight_m=3.1),
+        _row(seed=2, success=True, timeout=False, steps=420, straight_m=3.1),  # late
+        _row(seed=3, steps=600, straight_m=3.1),  # timed out at twice the limit
+        _row(seed=4, collided=True, timeout=False, steps=100, straight_m=3.1),
+    ]
+    curve = success_by_budget(rows, [1, 1.5, 2, 3])[('ours_scan', 'turtlebot4', 'hard')]
+    assert [curve[f]['success'] for f in (1, 1.5, 2, 3)] == [1, 2, 2, 2]
+    assert curve[1.5]['SR'] == pytest.approx(0.5) and curve[1.5]['n'] == 4
+    assert [curve[f]['lower_bound'] for f in (1, 1.5, 2, 3)] == [False, False, False, True]
+    text = budget_markdown({('ours_scan', 'turtlebot4', 'hard'): curve})
+    assert '| ours_scan | turtlebot4 | hard | 4 | 25.0 [4.6, 69.9] | 50.0' in text
+    assert '>= 50.0' in text  # 3 x: seed 3 was stopped at 2 x
+
+
+def test_cli_prints_the_budget_table(tmp_path, capsys):
+    rows = [_row(seed=1, success=True, timeout=False, steps=420, straight_m=3.1)]
+    path = tmp_path / 'table4_navigation_episodes.csv'
+    with path.open('w', newline='') as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    assert cli_main(['timeouts', str(path), '--budget', '1', '1.5']) == 0
+    out = capsys.readouterr().out
+    assert '| Method | Body | World | n | 1 x limit | 1.5 x limit |' in out
+    assert '| ours_scan | turtlebot4 | hard | 1 | 0.0 [0.0, 79.3] | 100.0 [20.7, 100.0] |' in out
+    with pytest.raises(KeyError, match='ROBOT_PROFILES'):
+        success_by_budget([_row(robot='hovercraft')], [1])

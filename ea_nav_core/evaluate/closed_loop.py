@@ -128,7 +128,15 @@ def step_limit(world: World, profile: RobotProfile, dt_s: float = CONTROL_DT_S) 
     limits); a policy that has not arrived by twice that is counted as a timeout.
     """
     d = math.hypot(world.goal[0] - world.start[0], world.goal[1] - world.start[1])
-    return int((2.0 * d / profile.max_linear_speed + 10.0) / dt_s)
+    return steps_allowed(d, profile.max_linear_speed, dt_s)
+
+
+def steps_allowed(
+    straight_m: float, max_linear_speed: float, dt_s: float = CONTROL_DT_S, factor: float = 1.0
+) -> int:
+    """``step_limit`` from the start-goal distance and the speed limit; ``factor`` scales the
+    whole budget (``evaluate.timeouts.success_by_budget``: what more or less time would give)."""
+    return int(factor * (2.0 * straight_m / max_linear_speed + 10.0) / dt_s)
 
 
 def run_episode(

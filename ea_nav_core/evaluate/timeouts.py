@@ -29,6 +29,12 @@ of ticks with a risky raw plan, of the expert's path covered, how much longer th
 is than the straight line) beside the same cell's successes: what a timeout looks like. Rows
 written before 2026-12-24 lack ``guarded_ticks``, ``straight_m`` and ``final_goal_m``:
 ``timeout_cause`` names what is missing.
+
+``success_by_budget`` asks what more time would give: from a run with a longer step limit
+(``ea-nav eval --max-steps``), the success rate had each episode been allowed ``factor`` x its
+usual limit (``closed_loop.steps_allowed``). An episode is the same until its limit (the
+simulator and the policy are seeded), so one long run gives every shorter budget; a factor past
+what the run allowed an episode that timed out is marked as a lower bound.
 """
 
 from __future__ import annotations
@@ -43,6 +49,8 @@ __all__ = [
     'timeout_markdown',
     'cause_profile',
     'profile_markdown',
+    'success_by_budget',
+    'budget_markdown',
 ]
 
 CAUSES = ('standing', 'guard_held', 'blocked', 'nearly_there', 'wandering', 'crawling')
@@ -210,4 +218,62 @@ def profile_markdown(profile: dict) -> str:
                 f'{med["detour"]:.2f}',
             ]
             lines.append('| ' + ' | '.join([method, robot, world, *cols]) + ' |')
+    return '\n'.join(lines)
+
+
+def success_by_budget(rows: Iterable[Mapping], factors: Iterable[float]) -> dict:
+    """{(method, robot, world): {factor: {'n', 'success', 'SR', 'SR_ci', 'lower_bound'}}}:
+    successes within ``factor`` x the usual step limit of each episode (module docstring).
+    The robot's speed limit comes from ``embodiment.ROBOT_PROFILES`` (its ``robot`` column)."""
+    from ea_nav_core.embodiment import ROBOT_PROFILES
+    from ea_nav_core.evaluate.closed_loop import steps_allowed
+    from ea_nav_core.metrics import wilson_interval
+
+    factors = sorted({float(f) for f in factors})
+    cells: dict = {}
+    for row in rows:
+        method, robot, _, world = _cell(row)
+        if robot not in ROBOT_PROFILES:
+            raise KeyError(f'robot {robot!r} of an episode row is not in ROBOT_PROFILES')
+        cells.setdefault((method, robot, world), []).append(row)
+    out: dict = {}
+    for (method, robot, world), rs in cells.items():
+        v_max = ROBOT_PROFILES[robot].max_linear_speed
+        for f in factors:
+            wins = censored = 0
+            for r in rs:
+                steps = int(float(r['steps']))
+                allowed = steps_allowed(float(r['straight_m']), v_max, factor=f)
+                if _flag(r['success']) and steps <= allowed:
+                    wins += 1
+                elif _flag(r['timeout']) and steps + 1 < allowed:
+                    # the run stopped it before this budget ran out (one step of slack:
+                    # straight_m is written to the millimetre, so the limit is +-1 step)
+                    censored += 1
+            lo, hi = wilson_interval(wins, len(rs))
+            out.setdefault((method, robot, world), {})[f] = {
+                'n': len(rs),
+                'success': wins,
+                'SR': wins / len(rs),
+                'SR_ci': (lo, hi),
+                'lower_bound': censored > 0,
+            }
+    return out
+
+
+def budget_markdown(curve: dict) -> str:
+    """A Markdown table of ``success_by_budget``: a row per cell, SR % [Wilson 95 %] per factor
+    ('>=' where the run did not allow that much time)."""
+    factors = sorted({f for by in curve.values() for f in by})
+    header = ['Method', 'Body', 'World', 'n', *[f'{f:g} x limit' for f in factors]]
+    lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
+    for (method, robot, world), by in curve.items():
+        cols = []
+        for f in factors:
+            c = by[f]
+            lo, hi = c['SR_ci']
+            mark = '>= ' if c['lower_bound'] else ''
+            cols.append(f'{mark}{100 * c["SR"]:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]')
+        n = next(iter(by.values()))['n']
+        lines.append('| ' + ' | '.join([method, robot, world, str(n), *cols]) + ' |')
     return '\n'.join(lines)
