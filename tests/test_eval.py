@@ -505,3 +505,25 @@ def test_train_data_without_episodes_is_named(tmp_path):
 
     write_npz_atomic(tmp_path / 'episode_00000.npz', {'world_seed': np.int64(42)})
     assert training_world_seeds([str(tmp_path)]) == {42}
+
+
+def test_guard_margin_reaches_every_learned_method_and_the_guard():
+    from ea_nav_core.embodiment import ROBOT_PROFILES
+    from ea_nav_core.evaluate.controllers import simulated_depth_guard
+    from ea_nav_core.evaluate.run import _specs
+    from ea_nav_core.safety import DEFAULT_GUARD_MARGIN_M
+
+    with pytest.raises(ValueError, match='guard_margin'):
+        EvalConfig(guard_margin=-0.01)
+    default = _specs(EvalConfig(experiments=['navigation']), 'm.safetensors', 0.7, 0.5)
+    assert {s.guard_margin_m for s in default.values()} == {None}
+    narrow = _specs(
+        EvalConfig(experiments=['navigation'], guard_margin=0.03), 'm.safetensors', 0.7, 0.5
+    )
+    assert set(narrow) == set(default)
+    assert {s.guard_margin_m for s in narrow.values()} == {0.03}
+    profile = ROBOT_PROFILES['turtlebot4']
+    assert simulated_depth_guard(profile, 64).config.margin_m == DEFAULT_GUARD_MARGIN_M
+    assert simulated_depth_guard(profile, 64, 0.03).config.margin_m == pytest.approx(0.03)
+    args = build_parser().parse_args(['eval', '--guard-margin', '0.03'])
+    assert args.guard_margin == pytest.approx(0.03)

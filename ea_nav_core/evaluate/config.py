@@ -106,6 +106,9 @@ class EvalConfig:
     risk_threshold: float = DEFAULT_RISK_THRESHOLD_M  # delta_s
     # the look-around's accept score for ours_scan / ours_scan_goal (the node's is the default)
     scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE
+    # the depth guard's clearance in m for every learned method (the node's depth_guard_margin);
+    # None: its default, ``safety.DEFAULT_GUARD_MARGIN_M``
+    guard_margin: float | None = None
     threads: int = 2  # torch threads of the offline experiments (this process)
     workers: int = 2  # closed-loop worker processes (1: in this process), one torch thread each
     progress: bool = True  # a tqdm bar per experiment
@@ -138,6 +141,10 @@ class EvalConfig:
             raise ValueError(
                 f'eval.scan_accept_score must be finite, got {self.scan_accept_score}'
             )
+        if self.guard_margin is not None and not (
+            math.isfinite(self.guard_margin) and self.guard_margin >= 0
+        ):
+            raise ValueError(f'eval.guard_margin must be finite and >= 0, got {self.guard_margin}')
         if self.test_labels not in LABEL_SOURCES:
             raise ValueError(
                 f'eval.test_labels must be one of {LABEL_SOURCES}, got {self.test_labels!r}'

@@ -50,12 +50,14 @@ def simulated_camera(profile: RobotProfile, image_size: int):
     return K, camera_mount(profile)
 
 
-def simulated_depth_guard(profile: RobotProfile, image_size: int):
-    """The node's depth guard (``ea_nav_core.safety``) on the simulator's camera."""
+def simulated_depth_guard(profile: RobotProfile, image_size: int, margin_m: float | None = None):
+    """The node's depth guard (``ea_nav_core.safety``) on the simulator's camera; ``margin_m``:
+    its clearance (the node's ``depth_guard_margin``), None: the default."""
     from ea_nav_core.safety import DepthGuard, guard_config
 
     K, mount = simulated_camera(profile, image_size)
-    return DepthGuard(profile.embodiment, K, mount, guard_config(profile))
+    changes = {} if margin_m is None else {'margin_m': float(margin_m)}
+    return DepthGuard(profile.embodiment, K, mount, guard_config(profile, **changes))
 
 
 class ExpertController:

@@ -50,6 +50,7 @@ class PolicySpec:
     correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M
     risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
     depth_guard: bool = True  # ``ea_nav_core.safety.DepthGuard`` on the command
+    guard_margin_m: float | None = None  # its clearance (``GuardConfig.margin_m``); None: default
     start_scan: bool = False  # look around before driving (``ea_nav_core.heading_scan``)
     scan_goal_margin: float = 0.0  # ``heading_scan.ScanSettings.goal_margin``
     scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE  # ``ScanSettings.accept_score``
@@ -134,7 +135,11 @@ def make_controller(method: str, profile, world, image_size: int):
     if spec is None:
         raise KeyError(f'method {method!r} has no policy spec in this worker')
     policy = _STATE['policies'][(spec.checkpoint, float(spec.tau))]
-    guard = simulated_depth_guard(profile, image_size) if spec.depth_guard else None
+    guard = (
+        simulated_depth_guard(profile, image_size, spec.guard_margin_m)
+        if spec.depth_guard
+        else None
+    )
     return PolicyController(
         policy,
         profile,

@@ -164,6 +164,10 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
         for i, run in enumerate(cfg.pretrain_runs):
             path = str(Path(run) / 'model.safetensors')
             specs[f'stage1_{i}'] = PolicySpec(path, DEFAULT_CORRECTION_THRESHOLD, False, 'full')
+    if cfg.guard_margin is not None:
+        specs = {
+            k: dataclasses.replace(s, guard_margin_m=cfg.guard_margin) for k, s in specs.items()
+        }
     return specs
 
 
@@ -199,6 +203,7 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
         'test_labels': cfg.test_labels,
         'workers': cfg.workers,
         'scan_accept_score': cfg.scan_accept_score,
+        'guard_margin_m': cfg.guard_margin,
     }
     timing = model_timing(ours.cfg, CONTROL_DT_S)
     exps = set(cfg.experiments)
