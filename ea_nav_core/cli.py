@@ -180,41 +180,52 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _route_view(args: argparse.Namespace) -> int:
+def _episode_rows(path: str, tool: str, needed, what: str) -> list[dict]:
+    """The rows of an episode CSV of ``ea-nav eval``; exits naming the file or the missing
+    columns (``what``: the file expected, for the message)."""
     import csv
 
+    path = Path(path)
+    if not path.is_file():
+        raise SystemExit(f'[ea-nav {tool}] no such episode CSV: {path}')
+    with path.open(newline='') as f:
+        rows = list(csv.DictReader(f))
+    missing = sorted(set(needed) - set(rows[0] if rows else ()))
+    if missing:
+        raise SystemExit(f'[ea-nav {tool}] {path} lacks the columns {missing} ({what})')
+    return rows
+
+
+def _print_and_write(text: str, out: str, tool: str) -> None:
     from ea_nav_core.atomic_files import write_text_atomic
+
+    print(text)
+    if out:
+        write_text_atomic(Path(out), text + '\n')
+        print(f'[ea-nav {tool}] wrote {out}')
+
+
+def _route_view(args: argparse.Namespace) -> int:
     from ea_nav_core.evaluate.route_view import (
         DEFAULT_HFOV_DEG,
         route_view_markdown,
         route_view_summary,
     )
 
-    path = Path(args.csv)
-    if not path.is_file():
-        raise SystemExit(f'[ea-nav route-view] no such episode CSV: {path}')
-    with path.open(newline='') as f:
-        rows = list(csv.DictReader(f))
-    needed = {'method', 'world', 'seed', 'expected_route', 'route_match'}
-    missing = needed - set(rows[0] if rows else ())
-    if missing:
-        raise SystemExit(
-            f'[ea-nav route-view] {path} lacks the columns {sorted(missing)} '
-            '(expected table5_embodiment_episodes.csv from ea-nav eval)'
-        )
+    rows = _episode_rows(
+        args.csv,
+        'route-view',
+        ('method', 'world', 'seed', 'expected_route', 'route_match'),
+        'expected table5_embodiment_episodes.csv from ea-nav eval',
+    )
     hfov = DEFAULT_HFOV_DEG if args.hfov_deg is None else args.hfov_deg
-    text = route_view_markdown(route_view_summary(rows, hfov), hfov)
-    print(text)
-    if args.out:
-        write_text_atomic(Path(args.out), text + '\n')
-        print(f'[ea-nav route-view] wrote {args.out}')
+    _print_and_write(
+        route_view_markdown(route_view_summary(rows, hfov), hfov), args.out, 'route-view'
+    )
     return 0
 
 
 def _timeouts(args: argparse.Namespace) -> int:
-    import csv
-
-    from ea_nav_core.atomic_files import write_text_atomic
     from ea_nav_core.evaluate.timeouts import (
         NEEDED_COLUMNS,
         budget_markdown,
@@ -225,21 +236,16 @@ def _timeouts(args: argparse.Namespace) -> int:
         timeout_summary,
     )
 
-    path = Path(args.csv)
-    if not path.is_file():
-        raise SystemExit(f'[ea-nav timeouts] no such episode CSV: {path}')
-    with path.open(newline='') as f:
-        rows = list(csv.DictReader(f))
-    missing = sorted(set(NEEDED_COLUMNS) - set(rows[0] if rows else ()))
-    if missing:
-        raise SystemExit(
-            f'[ea-nav timeouts] {path} lacks the columns {missing} (an *_episodes.csv of '
-            'ea-nav eval; evaluations before 2026-12-24 did not write them)'
-        )
+    rows = _episode_rows(
+        args.csv,
+        'timeouts',
+        NEEDED_COLUMNS,
+        'an *_episodes.csv of ea-nav eval; evaluations before 2026-12-24 did not write them',
+    )
     if args.method:
         rows = [r for r in rows if r['method'] in args.method]
         if not rows:
-            raise SystemExit(f'[ea-nav timeouts] {path} has no rows of method {args.method}')
+            raise SystemExit(f'[ea-nav timeouts] {args.csv} has no rows of method {args.method}')
     text = (
         timeout_markdown(timeout_summary(rows))
         + '\n\nMedians per cause beside the successes of the same cell:\n\n'
@@ -251,10 +257,7 @@ def _timeouts(args: argparse.Namespace) -> int:
             '(">=": the run stopped some episodes sooner; run it with a larger --max-steps):\n\n'
             + budget_markdown(success_by_budget(rows, args.budget))
         )
-    print(text)
-    if args.out:
-        write_text_atomic(Path(args.out), text + '\n')
-        print(f'[ea-nav timeouts] wrote {args.out}')
+    _print_and_write(text, args.out, 'timeouts')
     return 0
 
 
