@@ -91,6 +91,10 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
     from ea_nav_core.heading_scan import TRIED_SCAN_GOAL_MARGIN
     from ea_nav_core.policy import DEFAULT_CORRECTION_THRESHOLD
 
+    # what the node runs: the correction, the look-around before each goal
+    scan = PolicySpec(
+        ours_path, tau_ours, True, 'full', start_scan=True, scan_accept_score=cfg.scan_accept_score
+    )
     specs = {
         'ours_corr': PolicySpec(ours_path, tau_ours, True, 'full'),
         'ours_stoponly': PolicySpec(ours_path, tau_ours, True, 'stop_only'),
@@ -105,58 +109,12 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
             risk_speed_floor=TRIED_RISK_SPEED_FLOOR,
         ),
         'ours_noguard': PolicySpec(ours_path, tau_ours, True, 'full', depth_guard=False),
-        'ours_scan': PolicySpec(
-            ours_path,
-            tau_ours,
-            True,
-            'full',
-            start_scan=True,
-            scan_accept_score=cfg.scan_accept_score,
-        ),
-        'ours_scan_stoponly': PolicySpec(
-            ours_path,
-            tau_ours,
-            True,
-            'stop_only',
-            start_scan=True,
-            scan_accept_score=cfg.scan_accept_score,
-        ),
-        'ours_scan_nocorr': PolicySpec(
-            ours_path,
-            tau_ours,
-            False,
-            'full',
-            start_scan=True,
-            scan_accept_score=cfg.scan_accept_score,
-        ),
-        'ours_scan_rescan': PolicySpec(
-            ours_path,
-            tau_ours,
-            True,
-            'full',
-            start_scan=True,
-            scan_accept_score=cfg.scan_accept_score,
-            stall_rescan=True,
-        ),
-        'ours_scan_rescan_any': PolicySpec(
-            ours_path,
-            tau_ours,
-            True,
-            'full',
-            start_scan=True,
-            scan_accept_score=cfg.scan_accept_score,
-            stall_rescan=True,
-            stall_avoid_deg=0.0,
-        ),
-        'ours_scan_goal': PolicySpec(
-            ours_path,
-            tau_ours,
-            True,
-            'full',
-            start_scan=True,
-            scan_goal_margin=TRIED_SCAN_GOAL_MARGIN,
-            scan_accept_score=cfg.scan_accept_score,
-        ),
+        'ours_scan': scan,
+        'ours_scan_stoponly': dataclasses.replace(scan, correction_mode='stop_only'),
+        'ours_scan_nocorr': dataclasses.replace(scan, use_correction=False),
+        'ours_scan_rescan': dataclasses.replace(scan, stall_rescan=True),
+        'ours_scan_rescan_any': dataclasses.replace(scan, stall_rescan=True, stall_avoid_deg=0.0),
+        'ours_scan_goal': dataclasses.replace(scan, scan_goal_margin=TRIED_SCAN_GOAL_MARGIN),
     }
     if cfg.no_token_checkpoint:
         specs['ours_notoken'] = PolicySpec(cfg.no_token_checkpoint, tau_no_token, True, 'full')
