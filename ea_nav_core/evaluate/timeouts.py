@@ -39,6 +39,7 @@ what the run allowed an episode that timed out is marked as a lower bound.
 
 from __future__ import annotations
 
+import statistics
 from collections.abc import Iterable, Mapping
 
 __all__ = [
@@ -153,14 +154,6 @@ def timeout_markdown(summary: dict) -> str:
     return '\n'.join(lines)
 
 
-def _median(values: list[float]) -> float:
-    values = sorted(values)
-    if not values:
-        return float('nan')
-    mid = len(values) // 2
-    return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])
-
-
 PROFILE_COLUMNS = ('episodes', 'm/tick', 'risky share', 'expert path covered', 'detour')
 
 
@@ -199,7 +192,7 @@ def cause_profile(rows: Iterable[Mapping]) -> dict:
             if not rs:
                 continue
             each = [_profile_of(r) for r in rs]
-            med = {c: _median([e[c] for e in each]) for c in PROFILE_COLUMNS[1:]}
+            med = {c: statistics.median(e[c] for e in each) for c in PROFILE_COLUMNS[1:]}
             out.setdefault(cell, {})[key] = {'episodes': len(rs), **med}
     return out
 
