@@ -229,11 +229,8 @@ def _timeouts(args: argparse.Namespace) -> int:
     from ea_nav_core.evaluate.timeouts import (
         NEEDED_COLUMNS,
         budget_markdown,
-        cause_profile,
-        profile_markdown,
         success_by_budget,
-        timeout_markdown,
-        timeout_summary,
+        timeouts_report,
     )
 
     rows = _episode_rows(
@@ -246,11 +243,7 @@ def _timeouts(args: argparse.Namespace) -> int:
         rows = [r for r in rows if r['method'] in args.method]
         if not rows:
             raise SystemExit(f'[ea-nav timeouts] {args.csv} has no rows of method {args.method}')
-    text = (
-        timeout_markdown(timeout_summary(rows))
-        + '\n\nMedians per cause beside the successes of the same cell:\n\n'
-        + profile_markdown(cause_profile(rows))
-    )
+    text = timeouts_report(rows)
     if args.budget:
         text += (
             '\n\nSR % [Wilson 95 %] had each episode been allowed a multiple of its step limit '

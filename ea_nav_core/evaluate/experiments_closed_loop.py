@@ -170,12 +170,7 @@ def navigation_experiment(
 
 def _timeouts_section(rows: list[dict]) -> list[str]:
     """Why the episodes timed out, per cell (``ea_nav_core.evaluate.timeouts``)."""
-    from ea_nav_core.evaluate.timeouts import (
-        cause_profile,
-        profile_markdown,
-        timeout_markdown,
-        timeout_summary,
-    )
+    from ea_nav_core.evaluate.timeouts import timeouts_report
 
     return [
         '## Why the timeouts',
@@ -186,11 +181,7 @@ def _timeouts_section(rows: list[dict]) -> list[str]:
         'quarter of the start-goal distance), *wandering* (drove at least that distance), '
         '*crawling* (the rest: turned, crept or dithered). In brackets: up to three world '
         'seeds of each, to trace.',
-        timeout_markdown(timeout_summary(rows)),
-        'Medians per cause beside the successes of the same cell (metres a tick; share of ticks '
-        "with a risky raw plan; of the expert's path length covered; the expert's path over the "
-        'straight line):',
-        profile_markdown(cause_profile(rows)),
+        timeouts_report(rows),
     ]
 
 

@@ -51,6 +51,7 @@ __all__ = [
     'cause_profile',
     'profile_markdown',
     'success_by_budget',
+    'timeouts_report',
     'budget_markdown',
 ]
 
@@ -212,6 +213,17 @@ def profile_markdown(profile: dict) -> str:
             ]
             lines.append('| ' + ' | '.join([method, robot, world, *cols]) + ' |')
     return '\n'.join(lines)
+
+
+def timeouts_report(rows: list[Mapping]) -> str:
+    """The causes table (``timeout_markdown``) and, below it, each cause's medians beside the
+    successes (``profile_markdown``): what ``ea-nav timeouts`` prints and Table 4 ends with."""
+    return (
+        timeout_markdown(timeout_summary(rows))
+        + '\n\nMedians per cause beside the successes of the same cell (metres a tick; share of '
+        "ticks with a risky raw plan; of the expert's path length covered; the expert's path "
+        'over the straight line):\n\n' + profile_markdown(cause_profile(rows))
+    )
 
 
 def success_by_budget(rows: Iterable[Mapping], factors: Iterable[float]) -> dict:
