@@ -6,6 +6,7 @@
     ea-nav calibrate --checkpoint runs/finetune/model.safetensors --data data/val
     ea-nav eval --checkpoint runs/finetune/model.safetensors --out reports
     ea-nav rebuild --out-dir runs/rebuild   # the shipped checkpoint, end to end, resumable
+    ea-nav average a.safetensors b.safetensors --out soup.safetensors   # weight mean
     ea-nav bag-info run.bag --bag-layout realsense_ros1   # what a bag offers for fine-tuning
 
 ``ea-nav train`` has one flag per field of ``ea_nav_core.train.config.TrainConfig``
@@ -254,6 +255,18 @@ def _timeouts(args: argparse.Namespace) -> int:
     return 0
 
 
+def _average(args: argparse.Namespace) -> int:
+    from ea_nav_core.model.averaging import average_checkpoints
+
+    meta = average_checkpoints(args.checkpoints, args.out, args.weights)
+    print(
+        f'[ea-nav average] {len(args.checkpoints)} checkpoints, weights '
+        f'{meta["averaged_weights"]} -> {args.out} (tau {meta.get("correction_threshold", "?")} '
+        'from the first: run ea-nav calibrate on it to choose its own)'
+    )
+    return 0
+
+
 def _calibrate(args: argparse.Namespace) -> int:
     import torch
 
@@ -374,6 +387,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     to.add_argument('--out', default='', help='also write the Markdown table here')
     to.set_defaults(func=_timeouts)
+
+    avg = sub.add_parser(
+        'average', help='the weighted mean of checkpoints fine-tuned from one start (a soup)'
+    )
+    avg.add_argument('checkpoints', nargs='+', help='.safetensors files, one architecture')
+    avg.add_argument('--out', required=True, help='.safetensors to write')
+    avg.add_argument(
+        '--weights', nargs='+', type=float, default=None, help='one per checkpoint (default 1)'
+    )
+    avg.set_defaults(func=_average)
 
     cal = sub.add_parser('calibrate', help='choose tau on validation episodes, store it')
     cal.add_argument('--checkpoint', required=True, help='.safetensors to calibrate')

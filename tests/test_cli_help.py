@@ -47,6 +47,6 @@ def test_top_level_help_lists_every_command(capsys):
         build_parser().parse_args(['--help'])
     assert done.value.code == 0
     out = ' '.join(capsys.readouterr().out.split())
-    for command in ('generate', 'train', 'rebuild', 'eval', 'compare', 'calibrate'):
+    for command in ('generate', 'train', 'rebuild', 'eval', 'compare', 'average', 'calibrate'):
         assert command in out, command
     assert 'differences with 95 % intervals' in out

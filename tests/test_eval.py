@@ -527,3 +527,31 @@ def test_guard_margin_reaches_every_learned_method_and_the_guard():
     assert simulated_depth_guard(profile, 64, 0.03).config.margin_m == pytest.approx(0.03)
     args = build_parser().parse_args(['eval', '--guard-margin', '0.03'])
     assert args.guard_margin == pytest.approx(0.03)
+
+
+def test_a_robots_table5_worlds_do_not_depend_on_the_other_robots_of_the_run(tmp_path):
+    """The Go2 evaluated alone gets the Go2's worlds of the default two-robot run (its place
+    in ``embodiment_robots`` used to pick the seeds, so alone it got the TurtleBot 4's)."""
+    from ea_nav_core.evaluate.experiments_closed_loop import (
+        EMBODIMENT_ROBOT_SLOTS,
+        _embodiment_jobs,
+        embodiment_robot_slot,
+    )
+
+    def worlds(robots):
+        cfg = EvalConfig(
+            out=str(tmp_path), embodiment_robots=robots, embodiment_episodes=1, progress=False
+        )
+        with WorkerPool({}, workers=1, progress=False) as pool:
+            _, _, _, info = _embodiment_jobs(cfg, pool, [], set())
+        return info
+
+    both, alone = worlds(['turtlebot4', 'go2']), worlds(['go2'])
+    assert set(alone) == {'go2/gap', 'go2/overhang', 'go2/curb'}
+    for cell, facts in alone.items():
+        assert facts['seed0'] == both[cell]['seed0']
+        assert facts['seeds'] == both[cell]['seeds']
+    assert both['go2/gap']['seed0'] - both['turtlebot4/gap']['seed0'] == 30_000
+    assert [embodiment_robot_slot(r) for r in EMBODIMENT_ROBOT_SLOTS] == [0, 1, 2]
+    with pytest.raises(KeyError, match='spot'):
+        embodiment_robot_slot('spot')

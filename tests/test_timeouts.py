@@ -164,13 +164,41 @@ def test_budget_counts_successes_within_a_multiple_of_each_limit():
         _row(seed=3, steps=600, straight_m=3.1),  # timed out at twice the limit
         _row(seed=4, collided=True, timeout=False, steps=100, straight_m=3.1),
     ]
-    curve = success_by_budget(rows, [1, 1.5, 2, 3])[('ours_scan', 'turtlebot4', 'hard')]
+    key = ('ours_scan', 'turtlebot4', 'turtlebot4', 'hard')
+    curve = success_by_budget(rows, [1, 1.5, 2, 3])[key]
     assert [curve[f]['success'] for f in (1, 1.5, 2, 3)] == [1, 2, 2, 2]
     assert curve[1.5]['SR'] == pytest.approx(0.5) and curve[1.5]['n'] == 4
     assert [curve[f]['lower_bound'] for f in (1, 1.5, 2, 3)] == [False, False, False, True]
-    text = budget_markdown({('ours_scan', 'turtlebot4', 'hard'): curve})
+    assert 'RM' not in curve[1]  # Table 4's rows have no expected route
+    text = budget_markdown({key: curve})
     assert '| ours_scan | turtlebot4 | hard | 4 | 25.0 [4.6, 69.9] | 50.0' in text
     assert '>= 50.0' in text  # 3 x: seed 3 was stopped at 2 x
+
+
+def test_budget_gives_table5_route_match_per_body_and_pooled():
+    # Table 5's rows: the robot and its size; a late success or one by the wrong route is
+    # no match at 1 x; with 1.5 x the late one by its expected route becomes one
+    t5 = dict(robot='turtlebot4', world='curb', straight_m=3.1, expected_route='detour')
+    rows = [
+        _row(seed=1, size='Body', success=True, timeout=False, steps=200, route='detour', **t5),
+        _row(seed=2, size='Body', success=True, timeout=False, steps=420, route='detour', **t5),
+        _row(seed=3, size='Body', success=True, timeout=False, steps=250, route='over', **t5),
+        _row(seed=1, size='Body+', success=True, timeout=False, steps=280, route='detour', **t5),
+        _row(seed=2, size='Body+', steps=600, route='none', **t5),
+    ]
+    curve = success_by_budget(rows, [1, 1.5])
+    body = curve[('ours_scan', 'turtlebot4', 'Body', 'curb')]
+    plus = curve[('ours_scan', 'turtlebot4', 'Body+', 'curb')]
+    assert [body[f]['success'] for f in (1, 1.5)] == [2, 3]
+    assert [body[f]['route_match'] for f in (1, 1.5)] == [1, 2]
+    assert [plus[f]['route_match'] for f in (1, 1.5)] == [1, 1]
+    assert plus[1.5]['RM'] == pytest.approx(0.5)
+    text = budget_markdown(curve)
+    assert '| Method | Body | World | n | 1 x limit: SR | 1 x: route match |' in text
+    assert '| ours_scan | turtlebot4 Body | curb | 3 | 66.7 [20.8, 93.9] | 33.3' in text
+    # pooled over the method's two cells: 5 episodes, 2 then 3 route matches
+    assert '| ours_scan | all | all | 5 | 60.0 [23.1, 88.2] | 40.0 [11.8, 76.9] |' in text
+    assert '80.0 [37.6, 96.4] | 60.0 [23.1, 88.2] |' in text
 
 
 def test_cli_prints_the_budget_table(tmp_path, capsys):

@@ -3,11 +3,12 @@
 Held-out seeds: training episodes draw their world seeds from ``rng([seed, index])`` of
 ``sim.episodes.episode_spec`` with the training ``--seed`` (0 and 1 for the shipped model); the
 evaluation's closed-loop worlds are ``make_world(kind, seed)`` with seeds counted up from
-``world_seed0`` (navigation: + 10000 per kind; embodiment: + 100000 + 10000 per (robot, kind);
-pretraining ablation: + 200000 + 10000 per kind) and its offline test episodes use generator
-seed ``test_seed``. ``run_evaluation`` skips every closed-loop world seed that appears among the
-training episodes it is pointed at (``train_data``) and drops such offline test episodes; the
-reports say how many were skipped.
+``world_seed0`` (navigation: + 10000 per kind; embodiment: + 100000 + 10000 per kind + 30000
+per robot slot, ``experiments_closed_loop.EMBODIMENT_ROBOT_SLOTS``, so a robot's worlds do not
+depend on the other robots of the run; pretraining ablation: + 200000 + 10000 per kind) and
+its offline test episodes use generator seed ``test_seed``. ``run_evaluation`` skips every
+closed-loop world seed that appears among the training episodes it is pointed at
+(``train_data``) and drops such offline test episodes; the reports say how many were skipped.
 
 Closed-loop methods (``nav_methods``, ``embodiment_methods``):
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ea_nav_core.embodiment import ROBOT_PROFILES
 from ea_nav_core.evaluate.config import NAV_KINDS
 from ea_nav_core.evaluate.navigation import rate_summary, select_worlds
 from ea_nav_core.evaluate.parallel import EpisodeJob, run_episode_job
@@ -425,7 +426,8 @@ def embodiment_experiment(
         'Figure 8 / Table 5: embodiment awareness (sim)',
         [
             f'{cfg.embodiment_episodes} held-out worlds per (robot, kind), seeds from '
-            f'{cfg.world_seed0 + 100_000} (+10000 per (robot, kind)), the same worlds for Body, '
+            f'{cfg.world_seed0 + 100_000} (+10000 per kind, +30000 per robot slot: '
+            f'{", ".join(EMBODIMENT_ROBOT_SLOTS)}), the same worlds for Body, '
             'Body+ (L, W x1.5) and Body++ (x2): worlds where the privileged expert has a path '
             'for all three sizes through one of the route regions. The size-appropriate route '
             "is the one the expert's plan takes for that body in that world. **Route match**: "
@@ -478,6 +480,24 @@ def embodiment_experiment(
     return md, {'cells': results, 'overall': overall, 'worlds': worlds_info}
 
 
+# Table 5's world seeds of a robot come from its slot here, not from its place in
+# ``embodiment_robots``: a run of the Go2 alone gets the Go2's worlds of the two-robot run
+# (until 2026-12-25 the place in the list counted, so it got the TurtleBot 4's). The first two
+# slots are the default list's order, so every default run keeps its worlds.
+EMBODIMENT_ROBOT_SLOTS = ('turtlebot4', 'go2', 'turtlebot3_burger')
+
+
+def embodiment_robot_slot(robot: str) -> int:
+    """The robot's fixed slot in Table 5's world seeds (``EMBODIMENT_ROBOT_SLOTS``; a robot
+    of ``ROBOT_PROFILES`` not listed there follows them in that catalogue's order)."""
+    if robot in EMBODIMENT_ROBOT_SLOTS:
+        return EMBODIMENT_ROBOT_SLOTS.index(robot)
+    rest = [r for r in ROBOT_PROFILES if r not in EMBODIMENT_ROBOT_SLOTS]
+    if robot not in rest:
+        raise KeyError(f'robot {robot!r} is not in ROBOT_PROFILES')
+    return len(EMBODIMENT_ROBOT_SLOTS) + rest.index(robot)
+
+
 def _embodiment_jobs(cfg, pool, methods: list[str], exclude: set[int]):
     """The episodes of Table 5 (every method and size on the same worlds of each cell):
     ``(jobs, expected route per (robot, kind, size, seed), cells, worlds per cell)``."""
@@ -485,7 +505,8 @@ def _embodiment_jobs(cfg, pool, methods: list[str], exclude: set[int]):
     expected: dict[tuple, str | None] = {}
     cells: list[tuple[str, str]] = []
     worlds_info: dict = {}
-    for r_i, robot in enumerate(cfg.embodiment_robots):
+    for robot in cfg.embodiment_robots:
+        r_i = embodiment_robot_slot(robot)
         for k_i, kind in enumerate(EMBODIMENT_KINDS):
             seed0 = cfg.world_seed0 + 100_000 + 10_000 * (3 * r_i + k_i)
             worlds, counts = select_worlds(

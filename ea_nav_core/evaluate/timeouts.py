@@ -227,9 +227,11 @@ def timeouts_report(rows: list[Mapping]) -> str:
 
 
 def success_by_budget(rows: Iterable[Mapping], factors: Iterable[float]) -> dict:
-    """{(method, robot, world): {factor: {'n', 'success', 'SR', 'SR_ci', 'lower_bound'}}}:
-    successes within ``factor`` x the usual step limit of each episode (module docstring).
-    The robot's speed limit comes from ``embodiment.ROBOT_PROFILES`` (its ``robot`` column)."""
+    """{(method, robot, body, world): {factor: {'n', 'success', 'SR', 'SR_ci', 'lower_bound'}
+    (+ 'route_match', 'RM', 'RM_ci' for Table 5's rows)}}: successes within ``factor`` x the
+    usual step limit of each episode (module docstring); a Table 5 row (one with
+    ``expected_route``) is a route match when it is such a success by its expected route. The
+    robot's speed limit comes from ``embodiment.ROBOT_PROFILES`` (its ``robot`` column)."""
     from ea_nav_core.embodiment import ROBOT_PROFILES
     from ea_nav_core.evaluate.closed_loop import steps_allowed
     from ea_nav_core.metrics import wilson_interval
@@ -237,48 +239,93 @@ def success_by_budget(rows: Iterable[Mapping], factors: Iterable[float]) -> dict
     factors = sorted({float(f) for f in factors})
     cells: dict = {}
     for row in rows:
-        method, robot, _, world = _cell(row)
-        if robot not in ROBOT_PROFILES:
-            raise KeyError(f'robot {robot!r} of an episode row is not in ROBOT_PROFILES')
-        cells.setdefault((method, robot, world), []).append(row)
+        key = _cell(row)
+        if key[1] not in ROBOT_PROFILES:
+            raise KeyError(f'robot {key[1]!r} of an episode row is not in ROBOT_PROFILES')
+        cells.setdefault(key, []).append(row)
     out: dict = {}
-    for (method, robot, world), rs in cells.items():
-        v_max = ROBOT_PROFILES[robot].max_linear_speed
+    for key, rs in cells.items():
+        v_max = ROBOT_PROFILES[key[1]].max_linear_speed
+        routed = all('expected_route' in r for r in rs)
         for f in factors:
-            wins = censored = 0
+            wins = matches = censored = 0
             for r in rs:
                 steps = int(float(r['steps']))
                 allowed = steps_allowed(float(r['straight_m']), v_max, factor=f)
                 if _flag(r['success']) and steps <= allowed:
                     wins += 1
+                    matches += routed and r['route'] == r['expected_route']
                 elif _flag(r['timeout']) and steps + 1 < allowed:
                     # the run stopped it before this budget ran out (one step of slack:
                     # straight_m is written to the millimetre, so the limit is +-1 step)
                     censored += 1
-            lo, hi = wilson_interval(wins, len(rs))
-            out.setdefault((method, robot, world), {})[f] = {
+            cell = {
                 'n': len(rs),
                 'success': wins,
                 'SR': wins / len(rs),
-                'SR_ci': (lo, hi),
+                'SR_ci': wilson_interval(wins, len(rs)),
                 'lower_bound': censored > 0,
             }
+            if routed:
+                cell.update(
+                    route_match=matches,
+                    RM=matches / len(rs),
+                    RM_ci=wilson_interval(matches, len(rs)),
+                )
+            out.setdefault(key, {})[f] = cell
     return out
 
 
+def _pooled_budget(curve: dict) -> dict:
+    """The cells of ``success_by_budget`` pooled per method (counts summed)."""
+    from ea_nav_core.metrics import wilson_interval
+
+    pooled: dict = {}
+    for (method, *_), by in curve.items():
+        for f, c in by.items():
+            p = pooled.setdefault((method, 'all', 'all', 'all'), {}).setdefault(
+                f, {'n': 0, 'success': 0, 'lower_bound': False}
+            )
+            p['n'] += c['n']
+            p['success'] += c['success']
+            p['lower_bound'] |= c['lower_bound']
+            if 'route_match' in c:
+                p['route_match'] = p.get('route_match', 0) + c['route_match']
+    for by in pooled.values():
+        for p in by.values():
+            p['SR'], p['SR_ci'] = p['success'] / p['n'], wilson_interval(p['success'], p['n'])
+            if 'route_match' in p:
+                p['RM'] = p['route_match'] / p['n']
+                p['RM_ci'] = wilson_interval(p['route_match'], p['n'])
+    return pooled
+
+
 def budget_markdown(curve: dict) -> str:
-    """A Markdown table of ``success_by_budget``: a row per cell, SR % [Wilson 95 %] per factor
-    ('>=' where the run did not allow that much time)."""
+    """A Markdown table of ``success_by_budget``: a row per cell and one per method pooled
+    over its cells (when it has more than one), SR % [Wilson 95 %] per factor ('>=' where the
+    run did not allow that much time), and for Table 5's rows the route match beside it."""
     factors = sorted({f for by in curve.values() for f in by})
-    header = ['Method', 'Body', 'World', 'n', *[f'{f:g} x limit' for f in factors]]
+    routed = any('RM' in c for by in curve.values() for c in by.values())
+    header = ['Method', 'Body', 'World', 'n']
+    for f in factors:
+        header += [f'{f:g} x limit: SR', f'{f:g} x: route match'] if routed else [f'{f:g} x limit']
     lines = ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
-    for (method, robot, world), by in curve.items():
+    methods = [key[0] for key in curve]
+    pooled = {k: v for k, v in _pooled_budget(curve).items() if methods.count(k[0]) > 1}
+
+    def rate(c, name, mark):
+        lo, hi = c[f'{name}_ci']
+        return f'{mark}{100 * c[name]:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]'
+
+    for (method, robot, body, world), by in {**curve, **pooled}.items():
+        who = robot if robot == body else f'{robot} {body}'
         cols = []
         for f in factors:
             c = by[f]
-            lo, hi = c['SR_ci']
             mark = '>= ' if c['lower_bound'] else ''
-            cols.append(f'{mark}{100 * c["SR"]:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]')
+            cols.append(rate(c, 'SR', mark))
+            if routed:
+                cols.append(rate(c, 'RM', mark) if 'RM' in c else '-')
         n = next(iter(by.values()))['n']
-        lines.append('| ' + ' | '.join([method, robot, world, str(n), *cols]) + ' |')
+        lines.append('| ' + ' | '.join([method, who, world, str(n), *cols]) + ' |')
     return '\n'.join(lines)
