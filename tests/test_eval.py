@@ -555,3 +555,16 @@ def test_a_robots_table5_worlds_do_not_depend_on_the_other_robots_of_the_run(tmp
     assert [embodiment_robot_slot(r) for r in EMBODIMENT_ROBOT_SLOTS] == [0, 1, 2]
     with pytest.raises(KeyError, match='spot'):
         embodiment_robot_slot('spot')
+
+
+def test_scan_goal_margin_sets_the_goal_scan_alone(tmp_path):
+    from ea_nav_core.evaluate.run import _specs
+    from ea_nav_core.heading_scan import TRIED_SCAN_GOAL_MARGIN
+
+    default = _specs(EvalConfig(out=str(tmp_path)), 'm.safetensors', 0.7, 0.7)
+    assert default['ours_scan_goal'].scan_goal_margin == TRIED_SCAN_GOAL_MARGIN
+    small = _specs(EvalConfig(out=str(tmp_path), scan_goal_margin=0.05), 'm.safetensors', 0.7, 0.7)
+    assert small['ours_scan_goal'].scan_goal_margin == 0.05
+    assert small['ours_scan'].scan_goal_margin == 0.0  # the node's scan keeps no margin
+    with pytest.raises(ValueError, match='scan_goal_margin'):
+        EvalConfig(out=str(tmp_path), scan_goal_margin=-0.1)

@@ -29,7 +29,8 @@ Closed-loop methods (``nav_methods``, ``embodiment_methods``):
   ``ours_nocorr``'s handling of risky plans: the correction head's ablation in the behaviour
   the node runs (added 2026-12-24, with ``nav_kinds``, to measure it on many worlds);
 - ``ours_scan_goal``: ``ours_scan`` whose scan, among the headings scoring within
-  ``heading_scan.TRIED_SCAN_GOAL_MARGIN`` of the best, faces the one closest to the goal
+  ``scan_goal_margin`` (default ``heading_scan.TRIED_SCAN_GOAL_MARGIN``) of the best, faces the
+  one closest to the goal
   (``ScanSettings.goal_margin``; off by default);
 - ``ours_scan_rescan``: ``ours_scan`` that looks around again when the body is stuck
   (``heading_scan.StallSettings``' defaults: net displacement under 15 % of the speed limit's
@@ -107,6 +108,9 @@ class EvalConfig:
     risk_threshold: float = DEFAULT_RISK_THRESHOLD_M  # delta_s
     # the look-around's accept score for ours_scan / ours_scan_goal (the node's is the default)
     scan_accept_score: float = DEFAULT_SCAN_ACCEPT_SCORE
+    # ours_scan_goal's margin: headings scoring within it of the best compete, the one nearest
+    # the goal wins (fractions of the speed limit); None: heading_scan.TRIED_SCAN_GOAL_MARGIN
+    scan_goal_margin: float | None = None
     # the depth guard's clearance in m for every learned method (the node's depth_guard_margin);
     # None: its default, ``safety.DEFAULT_GUARD_MARGIN_M``
     guard_margin: float | None = None
@@ -141,6 +145,12 @@ class EvalConfig:
         if not math.isfinite(self.scan_accept_score):
             raise ValueError(
                 f'eval.scan_accept_score must be finite, got {self.scan_accept_score}'
+            )
+        if self.scan_goal_margin is not None and not (
+            math.isfinite(self.scan_goal_margin) and self.scan_goal_margin >= 0
+        ):
+            raise ValueError(
+                f'eval.scan_goal_margin must be finite and >= 0, got {self.scan_goal_margin}'
             )
         if self.guard_margin is not None and not (
             math.isfinite(self.guard_margin) and self.guard_margin >= 0

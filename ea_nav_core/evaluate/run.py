@@ -114,7 +114,12 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
         'ours_scan_nocorr': dataclasses.replace(scan, use_correction=False),
         'ours_scan_rescan': dataclasses.replace(scan, stall_rescan=True),
         'ours_scan_rescan_any': dataclasses.replace(scan, stall_rescan=True, stall_avoid_deg=0.0),
-        'ours_scan_goal': dataclasses.replace(scan, scan_goal_margin=TRIED_SCAN_GOAL_MARGIN),
+        'ours_scan_goal': dataclasses.replace(
+            scan,
+            scan_goal_margin=TRIED_SCAN_GOAL_MARGIN
+            if cfg.scan_goal_margin is None
+            else cfg.scan_goal_margin,
+        ),
     }
     if cfg.no_token_checkpoint:
         specs['ours_notoken'] = PolicySpec(cfg.no_token_checkpoint, tau_no_token, True, 'full')
@@ -162,6 +167,7 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
         'workers': cfg.workers,
         'scan_accept_score': cfg.scan_accept_score,
         'guard_margin_m': cfg.guard_margin,
+        'scan_goal_margin': cfg.scan_goal_margin,
     }
     timing = model_timing(ours.cfg, CONTROL_DT_S)
     exps = set(cfg.experiments)
