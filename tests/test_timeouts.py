@@ -201,6 +201,15 @@ def test_budget_gives_table5_route_match_per_body_and_pooled():
     assert '80.0 [37.6, 96.4] | 60.0 [23.1, 88.2] |' in text
 
 
+def test_pooled_budget_row_gives_no_route_match_when_a_cell_has_none():
+    t5 = _row(seed=1, size='Body', success=True, timeout=False, steps=200, straight_m=3.1)
+    t5.update(robot='turtlebot4', world='curb', expected_route='detour', route='detour')
+    t4 = _row(seed=2, success=True, timeout=False, steps=200, straight_m=3.1)
+    text = budget_markdown(success_by_budget([t5, t4], [1]))
+    assert '| ours_scan | all | all | 2 | 100.0 [34.2, 100.0] | - |' in text
+    assert '| ours_scan | turtlebot4 | hard | 1 | 100.0 [20.7, 100.0] | - |' in text
+
+
 def test_cli_prints_the_budget_table(tmp_path, capsys):
     rows = [_row(seed=1, success=True, timeout=False, steps=420, straight_m=3.1)]
     path = tmp_path / 'table4_navigation_episodes.csv'

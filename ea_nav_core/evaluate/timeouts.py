@@ -277,24 +277,27 @@ def success_by_budget(rows: Iterable[Mapping], factors: Iterable[float]) -> dict
 
 
 def _pooled_budget(curve: dict) -> dict:
-    """The cells of ``success_by_budget`` pooled per method (counts summed)."""
+    """The cells of ``success_by_budget`` pooled per method (counts summed; route match only
+    when every cell of the method has it)."""
     from ea_nav_core.metrics import wilson_interval
 
     pooled: dict = {}
     for (method, *_), by in curve.items():
         for f, c in by.items():
             p = pooled.setdefault((method, 'all', 'all', 'all'), {}).setdefault(
-                f, {'n': 0, 'success': 0, 'lower_bound': False}
+                f, {'n': 0, 'success': 0, 'lower_bound': False, 'route_match': 0, 'routed': True}
             )
             p['n'] += c['n']
             p['success'] += c['success']
             p['lower_bound'] |= c['lower_bound']
-            if 'route_match' in c:
-                p['route_match'] = p.get('route_match', 0) + c['route_match']
+            p['routed'] &= 'route_match' in c
+            p['route_match'] += c.get('route_match', 0)
     for by in pooled.values():
         for p in by.values():
             p['SR'], p['SR_ci'] = p['success'] / p['n'], wilson_interval(p['success'], p['n'])
-            if 'route_match' in p:
+            if not p.pop('routed'):
+                del p['route_match']
+            else:
                 p['RM'] = p['route_match'] / p['n']
                 p['RM_ci'] = wilson_interval(p['route_match'], p['n'])
     return pooled
