@@ -7,6 +7,7 @@
     ea-nav eval --checkpoint runs/finetune/model.safetensors --out reports
     ea-nav rebuild --out-dir runs/rebuild   # the shipped checkpoint, end to end, resumable
     ea-nav average a.safetensors b.safetensors --out soup.safetensors   # weight mean
+    ea-nav scan-choice reports/table5_embodiment_episodes.csv   # where the look-around faces
     ea-nav bag-info run.bag --bag-layout realsense_ros1   # what a bag offers for fine-tuning
 
 ``ea-nav train`` has one flag per field of ``ea_nav_core.train.config.TrainConfig``
@@ -226,6 +227,59 @@ def _route_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scan_choice(args: argparse.Namespace) -> int:
+    from ea_nav_core.evaluate.scan_choice import scan_choice, scan_choice_markdown
+
+    rows = _episode_rows(
+        args.csv,
+        'scan-choice',
+        ('world', 'seed', 'robot', 'size', 'expected_route'),
+        'expected table5_embodiment_episodes.csv from ea-nav eval',
+    )
+    from ea_nav_core.checkpoints import default_checkpoint_path
+
+    checkpoint = args.checkpoint or str(default_checkpoint_path())
+    if not Path(checkpoint).is_file():
+        raise SystemExit(f'[ea-nav scan-choice] no such checkpoint: {checkpoint}')
+    choices = scan_choice(checkpoint, rows, args.headings, args.accept_score)
+    title = f'Where the look-around faces at the start: {checkpoint}, {args.csv}'
+    _print_and_write(scan_choice_markdown(choices, title), args.out, 'scan-choice')
+    return 0
+
+
+def _scan_views(args: argparse.Namespace) -> int:
+    from ea_nav_core.train.scan_views import generate_scan_views
+
+    counts = generate_scan_views(
+        args.out, args.worlds, tuple(args.kinds), tuple(args.robots), seed=args.seed,
+        headings=args.headings, weight=args.weight, image_size=args.image_size,
+        workers=args.workers,
+    )  # fmt: skip
+    print(f'[ea-nav scan-views] {args.out}: {counts}')
+    return 0
+
+
+def _scan_fit(args: argparse.Namespace) -> int:
+    from ea_nav_core.checkpoints import default_checkpoint_path
+    from ea_nav_core.evaluate.scan_choice import score_fit
+
+    checkpoint = args.checkpoint or str(default_checkpoint_path())
+    if not Path(checkpoint).is_file():
+        raise SystemExit(f'[ea-nav scan-fit] no such checkpoint: {checkpoint}')
+    try:
+        fit = score_fit(checkpoint, args.views)
+    except (FileNotFoundError, ValueError) as exc:
+        raise SystemExit(f'[ea-nav scan-fit] {exc}') from exc
+    text = (
+        f'{checkpoint} on {fit["views"]} views of {fit["worlds"]} worlds '
+        f'({args.views}): within-world correlation {fit["correlation"]:.3f}, '
+        f'mean absolute error {fit["mae"]:.3f}, best heading within one step of the '
+        f"expert's {100.0 * fit['best_within_one_step']:.1f} %"
+    )
+    _print_and_write(text, args.out, 'scan-fit')
+    return 0
+
+
 def _timeouts(args: argparse.Namespace) -> int:
     from ea_nav_core.evaluate.timeouts import (
         NEEDED_COLUMNS,
@@ -299,6 +353,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from ea_nav_core.control import DEFAULT_RISK_THRESHOLD_M
     from ea_nav_core.evaluate.config import EvalConfig
+    from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE
     from ea_nav_core.train.config import TrainConfig
     from ea_nav_core.train.rebuild import RebuildConfig
 
@@ -373,6 +428,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rv.add_argument('--out', default='', help='also write the Markdown table here')
     rv.set_defaults(func=_route_view)
+
+    sc = sub.add_parser(
+        'scan-choice',
+        help='where the look-around would face at each Table 5 start (no driving; about 2 min)',
+    )
+    sc.add_argument('csv', help='table5_embodiment_episodes.csv of an ea-nav eval (its worlds)')
+    sc.add_argument('--checkpoint', default='', help='policy [default: the shipped checkpoint]')
+    sc.add_argument('--headings', type=int, default=24, help='headings scored per start')
+    sc.add_argument(
+        '--accept-score', type=float, default=DEFAULT_SCAN_ACCEPT_SCORE,
+        help='a start heading scoring this is kept [default: the node\'s]',
+    )  # fmt: skip
+    sc.add_argument('--out', default='', help='also write the Markdown table here')
+    sc.set_defaults(func=_scan_choice)
+
+    sv = sub.add_parser(
+        'scan-views', help='still views of world starts labelled by the expert (train.scan_views)'
+    )
+    sv.add_argument('--out', required=True, help='directory for episode_IIIII_JJ.npz files')
+    sv.add_argument('--worlds', type=int, required=True, help='world starts')
+    sv.add_argument('--kinds', nargs='+', default=['gap', 'overhang', 'curb'])
+    sv.add_argument('--robots', nargs='+', default=['turtlebot4', 'go2', 'scaled_robot'])
+    sv.add_argument('--seed', type=int, default=0)
+    sv.add_argument('--headings', type=int, default=12, help='views per world')
+    sv.add_argument('--weight', type=int, default=1, help='training samples per view')
+    sv.add_argument('--image-size', type=int, default=64, help='square image side, px')
+    sv.add_argument('--workers', type=int, default=2, help='processes')
+    sv.set_defaults(func=_scan_views)
+
+    sf = sub.add_parser(
+        'scan-fit', help="how a policy's look-around score follows the expert's on still views"
+    )
+    sf.add_argument('views', help='a folder of ea-nav scan-views')
+    sf.add_argument('--checkpoint', default='', help='policy [default: the shipped checkpoint]')
+    sf.add_argument('--out', default='', help='also write the line here')
+    sf.set_defaults(func=_scan_fit)
 
     to = sub.add_parser('timeouts', help='why the episodes of an evaluation timed out, per cell')
     to.add_argument('csv', help='table4_navigation_episodes.csv (or table5_...) of an ea-nav eval')

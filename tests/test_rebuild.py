@@ -70,8 +70,9 @@ def test_rebuild_refuses_an_unknown_kind_or_robot_before_any_work(tmp_path, fiel
 def test_rebuild_continues_from_a_checkpoint(tmp_path):
     """``init_checkpoint`` + ``first_round``: no stage 1, only the later rounds run, from that
     checkpoint, with their own world-body pairs, the round BC's own peak lr and the rollouts'
-    controller (the depth guard, the correction gate and the look-around on), and the earlier
-    run's round data joined by ``extra_data``."""
+    controller (the depth guard, the correction gate and the look-around on), the earlier
+    run's round data joined by ``extra_data``, and still views for the look-around drawn from
+    the same pairs."""
     base = dict(workers=1, threads=1, expert_episodes=2, stage1_steps=2, dagger_episodes=1,
                 dagger_steps=2, stage2_steps=2, label_stride=12, val_episodes=1, batch_size=4,
                 progress=False)  # fmt: skip
@@ -88,16 +89,26 @@ def test_rebuild_continues_from_a_checkpoint(tmp_path):
         dagger_correction=True,
         dagger_scan=True,
         extra_data=[str(tmp_path / 'a' / 'data' / 'dagger_1')],
+        scan_views=1,
+        scan_view_headings=2,
         **base,
     )
     final = rebuild(cfg)
     log = json.loads((tmp_path / 'b' / 'rebuild_log.json').read_text())
-    assert list(log) == ['data', 'dagger_2', 'stage2', 'calibrate']
+    assert list(log) == ['data', 'scan_views', 'dagger_2', 'stage2', 'calibrate']
+    assert log['scan_views']['views'] == 2
+    views = sorted((tmp_path / 'b' / 'data' / 'scan_views').glob('episode_*.npz'))
+    assert len(views) == 2 and bool(np.load(views[0])['scan_view'])
+    assert (str(np.load(views[0])['world_kind']), str(np.load(views[0])['category'])) == (
+        'overhang',
+        'turtlebot4',
+    )
     round_cfg = json.loads((tmp_path / 'b' / 'dagger_2' / 'train_config.json').read_text())
     assert round_cfg['init_from'] == str(first)
     assert round_cfg['lr_max'] == 2e-4 and round_cfg['lr_min'] == 2e-5
-    assert round_cfg['data'][-1].endswith('dagger_2') and len(round_cfg['data']) == 3
+    assert round_cfg['data'][-1].endswith('dagger_2') and len(round_cfg['data']) == 4
     assert round_cfg['data'][1] == str(tmp_path / 'a' / 'data' / 'dagger_1')
+    assert round_cfg['data'][2] == str(tmp_path / 'b' / 'data' / 'scan_views')
     stage2_cfg = json.loads((tmp_path / 'b' / 'stage2' / 'train_config.json').read_text())
     assert stage2_cfg['data'] == round_cfg['data']
     ep = np.load(tmp_path / 'b' / 'data' / 'dagger_2' / 'episode_00000.npz')

@@ -15,6 +15,9 @@ training steps resume from their own ``state.safetensors``):
    rollouts drive through the action branch alone, or with ``dagger_guard`` through the node's
    depth guard and with ``dagger_correction`` the correction gate too (the states the deployed
    controller reaches: held in front of an obstacle rather than colliding with it).
+3b. ``scan_views`` (``scan_views`` > 0, off by default): still views of world starts at many
+   headings, labelled with the expert's plan from rest (``train.scan_views``), the input the
+   node's look-around scores; every BC round and stage 2 train on them.
 4. ``stage2``: Spatial Perception and Risk-Aware Correction (``finetune``, encoders frozen), on
    the same data, labels from the simulator's exact geometry (``data.exact_labels``).
 5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``),
@@ -94,6 +97,13 @@ class RebuildConfig:
     # DAgger rollouts start with the node's look-around (start_scan, ea_nav_core.heading_scan),
     # so the rounds label the states the deployed policy reaches after it. Off before round 11
     dagger_scan: bool = False
+    # still views of world starts at many headings, labelled by the expert from rest
+    # (train.scan_views: the input the look-around scores); worlds drawn like the DAgger
+    # rollouts (dagger_kinds x dagger_robots or dagger_pairs), every BC round and stage 2 train
+    # on them. 0: none (every checkpoint before r15)
+    scan_views: int = 0
+    scan_view_headings: int = 12  # views per world, evenly spaced round the circle
+    scan_view_weight: int = 2  # training samples per view (a view file has weight + 1 rows)
     # continue from a trained checkpoint instead of stage 1: the DAgger rounds first_round ..
     # dagger_rounds start from it (their seeds and betas are those of their round numbers), and
     # their BC runs on the expert data, those rounds and extra_data (model card, "r5")
@@ -238,12 +248,35 @@ def _default_tau(path: Path, why: str) -> tuple[float, str]:
     return DEFAULT_CORRECTION_THRESHOLD, criterion
 
 
+def _scan_views(cfg: RebuildConfig, out: Path, pairs) -> str:
+    """Step 2b: ``data/scan_views`` (``train.scan_views``), seeded 3000 + seed."""
+    from ea_nav_core.train.scan_views import generate_scan_views
+
+    folder = out / 'data' / 'scan_views'
+    t0 = time.perf_counter()
+    counts = generate_scan_views(
+        folder,
+        cfg.scan_views,
+        tuple(cfg.dagger_kinds),
+        tuple(cfg.dagger_robots),
+        seed=3000 + cfg.seed,
+        headings=cfg.scan_view_headings,
+        weight=cfg.scan_view_weight,
+        workers=cfg.workers,
+        pairs=pairs,
+        progress=cfg.progress,
+    )
+    _log(out, 'scan_views', {**counts, 'wall_s': time.perf_counter() - t0},
+         did_work=counts['new_worlds'] > 0)  # fmt: skip
+    return str(folder)
+
+
 def rebuild(cfg: RebuildConfig) -> Path:
     """Run (or resume) every step; returns the final checkpoint's path."""
     from ea_nav_core.train.dagger import generate_dagger_round
 
     pairs = parse_pairs(cfg.dagger_pairs)  # a wrong entry fails here, before any work
-    if not pairs and cfg.dagger_rounds:
+    if not pairs and (cfg.dagger_rounds or cfg.scan_views):
         check_mix(cfg.dagger_kinds, cfg.dagger_robots)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -275,6 +308,8 @@ def rebuild(cfg: RebuildConfig) -> Path:
         if not any(Path(d).glob(EPISODE_GLOB)):
             raise FileNotFoundError(f'extra_data {d!r} holds no {EPISODE_GLOB}')
     data = [str(expert), *cfg.extra_data]
+    if cfg.scan_views:
+        data.append(_scan_views(cfg, out, pairs))
     for r in range(cfg.first_round if cfg.init_checkpoint else 1, cfg.dagger_rounds + 1):
         t0 = time.perf_counter()
         beta = cfg.dagger_beta0 / 2 ** (r - 1)
