@@ -228,6 +228,7 @@ def _route_view(args: argparse.Namespace) -> int:
 
 
 def _scan_choice(args: argparse.Namespace) -> int:
+    from ea_nav_core.checkpoints import default_checkpoint_path
     from ea_nav_core.evaluate.scan_choice import scan_choice, scan_choice_markdown
 
     rows = _episode_rows(
@@ -236,8 +237,6 @@ def _scan_choice(args: argparse.Namespace) -> int:
         ('world', 'seed', 'robot', 'size', 'expected_route'),
         'expected table5_embodiment_episodes.csv from ea-nav eval',
     )
-    from ea_nav_core.checkpoints import default_checkpoint_path
-
     checkpoint = args.checkpoint or str(default_checkpoint_path())
     if not Path(checkpoint).is_file():
         raise SystemExit(f'[ea-nav scan-choice] no such checkpoint: {checkpoint}')
@@ -431,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sc = sub.add_parser(
         'scan-choice',
-        help='where the look-around would face at each Table 5 start (no driving; about 2 min)',
+        help='where the look-around would face at each Table 5 start (no driving; ~6 min)',
     )
     sc.add_argument('csv', help='table5_embodiment_episodes.csv of an ea-nav eval (its worlds)')
     sc.add_argument('--checkpoint', default='', help='policy [default: the shipped checkpoint]')

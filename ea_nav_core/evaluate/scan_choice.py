@@ -4,8 +4,9 @@ each Table 5 world, and whether that heading points at the size-appropriate rout
 The node's look-around (``ea_nav_core.heading_scan``) scores each heading by the plan the policy
 makes from that heading's frame alone and faces the best (or keeps the start heading when it
 scores at least ``accept_score``). Table 5's route match mostly follows that choice (model card,
-"Table 5 with more time"), and the closed loop takes 16-20 minutes for 720 episodes; this takes
-about two. For each distinct (kind, seed, robot, size) of a Table 5 episode CSV:
+"Table 5 with more time"), and the closed loop takes 17-23 minutes for 720 episodes; this takes
+about six on the two cores (one process). For each distinct (kind, seed, robot, size) of a
+Table 5 episode CSV:
 
 1. the body at the world's start, at ``headings`` headings from the start heading round the
    circle (counter-clockwise, as the scan turns), each scored like the scan (history reset,

@@ -8,6 +8,10 @@ training steps resume from their own ``state.safetensors``):
    shares) and the three shipped robots, 30 % of the starts with a random heading.
 2. ``stage1``: behaviour cloning of the action branch on them (``TrainConfig`` stage
    ``pretrain``), with the turn-weighted BC loss and an 8 x 8 depth token grid.
+2b. ``scan_views`` (``scan_views`` > 0, off by default), before the rounds: still views of
+   world starts at many headings, labelled with the expert's plan from rest
+   (``train.scan_views``), the input the node's look-around scores; every BC round and stage 2
+   train on them.
 3. ``dagger_<r>``: for each DAgger round r = 1..R, the latest checkpoint drives
    ``dagger_episodes`` new episodes (``train.dagger``; the expert's command is executed with
    probability ``beta_r = dagger_beta0 / 2**(r-1)``) and every state is labelled by the expert;
@@ -15,9 +19,6 @@ training steps resume from their own ``state.safetensors``):
    rollouts drive through the action branch alone, or with ``dagger_guard`` through the node's
    depth guard and with ``dagger_correction`` the correction gate too (the states the deployed
    controller reaches: held in front of an obstacle rather than colliding with it).
-3b. ``scan_views`` (``scan_views`` > 0, off by default): still views of world starts at many
-   headings, labelled with the expert's plan from rest (``train.scan_views``), the input the
-   node's look-around scores; every BC round and stage 2 train on them.
 4. ``stage2``: Spatial Perception and Risk-Aware Correction (``finetune``, encoders frozen), on
    the same data, labels from the simulator's exact geometry (``data.exact_labels``).
 5. ``calibrate``: tau by the offline sweep on fresh validation episodes (``evaluate.calibrate``),
