@@ -24,7 +24,9 @@ heading is within one heading step of the expert's best).
 The same choice is made with the expert's plan from rest as the score (``expert`` rows: what a
 policy that had learned ``train.scan_views``' labels would choose; its ceiling). Rates carry
 their Wilson 95 % interval. It is a proxy: the closed loop can still turn off the chosen way
-(and the scan's own turn samples headings at the tick rate, not exactly these).
+(and the scan's own turn samples headings at the tick rate, not exactly these). Over four
+checkpoints its per-cell changes against r11 followed the closed loop's at a correlation of
+only +0.18 (``reports/tried_scan_views/``): it diagnoses the choice, it does not rank models.
 ``ea-nav scan-choice CSV --checkpoint CKPT`` prints the table (``--out`` writes it).
 """
 
