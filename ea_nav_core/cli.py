@@ -227,8 +227,17 @@ def _route_view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scan_choice(args: argparse.Namespace) -> int:
+def _checkpoint_arg(checkpoint: str, tool: str) -> str:
+    """``--checkpoint`` or the shipped one; exits naming the file when it does not exist."""
     from ea_nav_core.checkpoints import default_checkpoint_path
+
+    checkpoint = checkpoint or str(default_checkpoint_path())
+    if not Path(checkpoint).is_file():
+        raise SystemExit(f'[ea-nav {tool}] no such checkpoint: {checkpoint}')
+    return checkpoint
+
+
+def _scan_choice(args: argparse.Namespace) -> int:
     from ea_nav_core.evaluate.scan_choice import scan_choice, scan_choice_markdown
 
     rows = _episode_rows(
@@ -237,9 +246,7 @@ def _scan_choice(args: argparse.Namespace) -> int:
         ('world', 'seed', 'robot', 'size', 'expected_route'),
         'expected table5_embodiment_episodes.csv from ea-nav eval',
     )
-    checkpoint = args.checkpoint or str(default_checkpoint_path())
-    if not Path(checkpoint).is_file():
-        raise SystemExit(f'[ea-nav scan-choice] no such checkpoint: {checkpoint}')
+    checkpoint = _checkpoint_arg(args.checkpoint, 'scan-choice')
     choices = scan_choice(checkpoint, rows, args.headings, args.accept_score)
     title = f'Where the look-around faces at the start: {checkpoint}, {args.csv}'
     _print_and_write(scan_choice_markdown(choices, title), args.out, 'scan-choice')
@@ -259,12 +266,9 @@ def _scan_views(args: argparse.Namespace) -> int:
 
 
 def _scan_fit(args: argparse.Namespace) -> int:
-    from ea_nav_core.checkpoints import default_checkpoint_path
     from ea_nav_core.evaluate.scan_choice import score_fit
 
-    checkpoint = args.checkpoint or str(default_checkpoint_path())
-    if not Path(checkpoint).is_file():
-        raise SystemExit(f'[ea-nav scan-fit] no such checkpoint: {checkpoint}')
+    checkpoint = _checkpoint_arg(args.checkpoint, 'scan-fit')
     try:
         fit = score_fit(checkpoint, args.views)
     except (FileNotFoundError, ValueError) as exc:

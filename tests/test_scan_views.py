@@ -18,6 +18,7 @@ TIMING = SampleTiming.from_intervals(4, 8, 0.2, 0.2, 0.1)
 
 
 def _mean_speed(data) -> float:
+    """m/s over the label's horizon, computed here from the poses (not by ``label_score``)."""
     chain = np.concatenate([data['pose'][:1], data['label_poses'][0]], 0)
     return float(poses_to_actions(chain, 0.2)[:, 0].mean())
 

@@ -76,25 +76,35 @@ def choose_heading(yaws, scores, accept_score: float) -> tuple[float, bool]:
 
 
 def _pointed_route(world, yaw: float) -> str:
-    sx, sy = world.start[:2]
-    best, best_err = '', math.inf
-    for name, polygon in world.routes.items():
-        cx, cy = np.asarray(polygon, np.float64).mean(axis=0)
-        err = abs(wrap_angle(math.atan2(cy - sy, cx - sx) - yaw))
-        if err < best_err:
-            best, best_err = name, err
-    return best
+    """The route region whose centre's bearing from the start is closest to ``yaw``."""
+    from ea_nav_core.evaluate.route_view import route_bearing
+
+    def error(name: str) -> float:
+        bearing = math.radians(route_bearing(world, name)[0]) + world.start[2]
+        return abs(wrap_angle(bearing - yaw))
+
+    return min(world.routes, key=error, default='')
+
+
+def _policy_score(policy, rgb, depth_m, goal_base, embodiment, settings) -> float:
+    """The look-around's score of one frame: the plan from it alone (history reset), scored
+    by ``heading_scan.plan_score`` as ``control.plan_and_decide`` scores a scanning tick."""
+    policy.reset()
+    plan = policy.step(rgb, depth_m, goal_base, embodiment, 0.0, **settings.policy_kwargs())
+    return plan_score(
+        plan.raw_actions, plan.raw_distances, settings.max_linear_speed, settings.risk_threshold_m
+    )
 
 
 def _start_choice(policy, kind, seed, robot, size, expected, headings, accept_score, image_size):
     from ea_nav_core.control import ControlSettings
-    from ea_nav_core.data.samples import poses_to_actions
     from ea_nav_core.evaluate.parallel import body_profile
     from ea_nav_core.frames import odom_to_base
     from ea_nav_core.sim.camera import CameraConfig
-    from ea_nav_core.sim.expert import PathPlanner, expert_plan
-    from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
+    from ea_nav_core.sim.expert import PathPlanner
+    from ea_nav_core.sim.simulator import Simulator
     from ea_nav_core.sim.worlds import make_world
+    from ea_nav_core.train.scan_views import label_score, view_label
 
     world = make_world(kind, seed)
     body = body_profile(robot, size)
@@ -104,35 +114,23 @@ def _start_choice(policy, kind, seed, robot, size, expected, headings, accept_sc
         max_linear_speed=body.max_linear_speed, max_angular_speed=body.max_angular_speed
     )
     cfg = policy.cfg
-    stride = int(round(cfg.horizon_dt_s / CONTROL_DT_S))
     x, y, yaw0 = (float(a) for a in world.start)
     yaws = yaw0 + np.arange(headings) * (2.0 * math.pi / headings)
     ours, experts = [], []
     for yaw in yaws:
-        sim.reset((x, y, float(yaw)))
+        pose = (x, y, float(yaw))
+        sim.reset(pose)
         rgb, depth = sim.render()
-        goal = odom_to_base(np.asarray(world.goal, np.float64), np.array([x, y, yaw]))
-        policy.reset()
-        plan = policy.step(
-            rgb, depth, goal.astype(np.float32), body.embodiment, 0.0, **settings.policy_kwargs()
-        )
+        goal = odom_to_base(np.asarray(world.goal, np.float64), np.array(pose))
         ours.append(
-            plan_score(
-                plan.raw_actions,
-                plan.raw_distances,
-                settings.max_linear_speed,
-                settings.risk_threshold_m,
-            )
+            _policy_score(policy, rgb, depth, goal.astype(np.float32), body.embodiment, settings)
         )
-        label = expert_plan(planner, body, (x, y, float(yaw)), 0.0, 0.0, cfg.horizon * stride,
-                            CONTROL_DT_S)  # fmt: skip
-        if label is None:
-            experts.append(-1.0)
-            continue
-        (poses, _), start = label, np.array([x, y, yaw])
-        chain = np.concatenate([start[None], poses[stride - 1 :: stride]], axis=0)
-        v = poses_to_actions(chain, cfg.horizon_dt_s)[:, 0]
-        experts.append(float(v.mean()) / body.max_linear_speed)
+        label = view_label(planner, body, pose, cfg.horizon, cfg.horizon_dt_s)
+        experts.append(
+            -1.0
+            if label is None
+            else label_score(pose, label, body.max_linear_speed, cfg.horizon_dt_s)
+        )
     chosen, scanned = choose_heading(yaws, ours, accept_score)
     chosen_expert, _ = choose_heading(yaws, experts, accept_score)
     return ScanChoice(
@@ -211,31 +209,20 @@ def scan_choice_markdown(choices: list[ScanChoice], title: str = '') -> str:
 def _view_score(policy, data) -> tuple[float, float]:
     """(expert's label score, policy's score) of one still-view file's arrays."""
     from ea_nav_core.control import ControlSettings
-    from ea_nav_core.data.samples import poses_to_actions
     from ea_nav_core.embodiment import Embodiment
     from ea_nav_core.frames import odom_to_base
+    from ea_nav_core.train.scan_views import label_score
 
     limits = data['limits']
     pose = data['pose'][0].astype(np.float64)
-    chain = np.concatenate([pose[None], data['label_poses'][0]], axis=0)
-    label = float(poses_to_actions(chain, policy.cfg.horizon_dt_s)[:, 0].mean()) / float(limits[0])
+    label = label_score(pose, data['label_poses'][0], float(limits[0]), policy.cfg.horizon_dt_s)
     settings = ControlSettings(
         max_linear_speed=float(limits[0]), max_angular_speed=float(limits[1])
     )
     goal = odom_to_base(data['goal_odom'].astype(np.float64), pose).astype(np.float32)
-    policy.reset()
-    plan = policy.step(
-        data['rgb'][0],
-        data['depth'][0].astype(np.float32),
-        goal,
-        Embodiment(*(float(v) for v in data['embodiment'])),
-        0.0,
-        **settings.policy_kwargs(),
-    )
-    score = plan_score(
-        plan.raw_actions, plan.raw_distances, settings.max_linear_speed, settings.risk_threshold_m
-    )
-    return label, score
+    embodiment = Embodiment(*(float(v) for v in data['embodiment']))
+    depth = data['depth'][0].astype(np.float32)
+    return label, _policy_score(policy, data['rgb'][0], depth, goal, embodiment, settings)
 
 
 def score_fit(checkpoint: str, folder: str | Path, progress: bool = True) -> dict:

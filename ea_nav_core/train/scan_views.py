@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ['generate_scan_views', 'scan_view_arrays', 'view_headings']
+__all__ = ['generate_scan_views', 'label_score', 'scan_view_arrays', 'view_headings', 'view_label']
 
 
 def view_headings(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -46,6 +46,28 @@ def view_headings(n: int, rng: np.random.Generator) -> np.ndarray:
     offset = rng.uniform(0.0, 2.0 * math.pi / n)
     yaw = offset + np.arange(n) * (2.0 * math.pi / n)
     return (yaw + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def view_label(planner, body, pose, horizon: int = 8, horizon_dt_s: float = 0.2):
+    """(H, 3) world-frame poses of the expert's plan from rest at ``pose`` (x, y, yaw) at the
+    model's horizon steps, or None where the expert has no path from there."""
+    from ea_nav_core.sim.expert import expert_plan
+    from ea_nav_core.sim.simulator import CONTROL_DT_S
+
+    stride = int(round(horizon_dt_s / CONTROL_DT_S))
+    plan = expert_plan(planner, body, pose, 0.0, 0.0, horizon * stride, CONTROL_DT_S)
+    if plan is None:
+        return None
+    return np.asarray(plan[0][stride - 1 :: stride], np.float32)
+
+
+def label_score(pose, label, max_linear_speed: float, horizon_dt_s: float = 0.2) -> float:
+    """A view label's score as the look-around scores a plan (``heading_scan.plan_score``
+    without the risk test): its mean forward speed over the horizon / ``max_linear_speed``."""
+    from ea_nav_core.data.samples import poses_to_actions
+
+    chain = np.concatenate([np.asarray(pose, np.float64)[None], label], axis=0)
+    return float(poses_to_actions(chain, horizon_dt_s)[:, 0].mean()) / max_linear_speed
 
 
 def scan_view_arrays(
@@ -63,7 +85,7 @@ def scan_view_arrays(
         raise ValueError(f'scan view weight must be >= 1, got {weight}')
     from ea_nav_core.sim.camera import CameraConfig
     from ea_nav_core.sim.episodes import episode_metadata, spec_world
-    from ea_nav_core.sim.expert import PathPlanner, expert_plan
+    from ea_nav_core.sim.expert import PathPlanner
     from ea_nav_core.sim.simulator import CONTROL_DT_S, Simulator
 
     world = spec_world(spec)
@@ -71,19 +93,17 @@ def scan_view_arrays(
     camera = CameraConfig(image_size, image_size)
     sim = Simulator(world, body, camera, seed=seed)
     planner = PathPlanner(world, body.embodiment)
-    stride = int(round(horizon_dt_s / CONTROL_DT_S))
     meta = episode_metadata(world, spec, camera, CONTROL_DT_S)
     x, y = (float(a) for a in world.start[:2])
     out: list[dict[str, np.ndarray] | None] = []
     for yaw in headings:
         pose = (x, y, float(yaw))
-        plan = expert_plan(planner, body, pose, 0.0, 0.0, horizon * stride, CONTROL_DT_S)
-        if plan is None:
+        label = view_label(planner, body, pose, horizon, horizon_dt_s)
+        if label is None:
             out.append(None)
             continue
         sim.reset(pose)
         rgb, depth = sim.render()
-        label = np.asarray(plan[0][stride - 1 :: stride], np.float32)
         rows = weight + 1
         out.append(
             {
