@@ -98,13 +98,13 @@ def _policy_score(policy, rgb, depth_m, goal_base, embodiment, settings) -> floa
 
 def _start_choice(policy, kind, seed, robot, size, expected, headings, accept_score, image_size):
     from ea_nav_core.control import ControlSettings
+    from ea_nav_core.data.view_labels import label_score, view_label
     from ea_nav_core.evaluate.parallel import body_profile
     from ea_nav_core.frames import odom_to_base
     from ea_nav_core.sim.camera import CameraConfig
     from ea_nav_core.sim.expert import PathPlanner
     from ea_nav_core.sim.simulator import Simulator
     from ea_nav_core.sim.worlds import make_world
-    from ea_nav_core.train.scan_views import label_score, view_label
 
     world = make_world(kind, seed)
     body = body_profile(robot, size)
@@ -209,9 +209,9 @@ def scan_choice_markdown(choices: list[ScanChoice], title: str = '') -> str:
 def _view_score(policy, data) -> tuple[float, float]:
     """(expert's label score, policy's score) of one still-view file's arrays."""
     from ea_nav_core.control import ControlSettings
+    from ea_nav_core.data.view_labels import label_score
     from ea_nav_core.embodiment import Embodiment
     from ea_nav_core.frames import odom_to_base
-    from ea_nav_core.train.scan_views import label_score
 
     limits = data['limits']
     pose = data['pose'][0].astype(np.float64)

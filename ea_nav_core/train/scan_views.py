@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ['generate_scan_views', 'label_score', 'scan_view_arrays', 'view_headings', 'view_label']
+__all__ = ['generate_scan_views', 'scan_view_arrays', 'view_headings']
 
 
 def view_headings(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -46,28 +46,6 @@ def view_headings(n: int, rng: np.random.Generator) -> np.ndarray:
     offset = rng.uniform(0.0, 2.0 * math.pi / n)
     yaw = offset + np.arange(n) * (2.0 * math.pi / n)
     return (yaw + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def view_label(planner, body, pose, horizon: int = 8, horizon_dt_s: float = 0.2):
-    """(H, 3) world-frame poses of the expert's plan from rest at ``pose`` (x, y, yaw) at the
-    model's horizon steps, or None where the expert has no path from there."""
-    from ea_nav_core.sim.expert import expert_plan
-    from ea_nav_core.sim.simulator import CONTROL_DT_S
-
-    stride = int(round(horizon_dt_s / CONTROL_DT_S))
-    plan = expert_plan(planner, body, pose, 0.0, 0.0, horizon * stride, CONTROL_DT_S)
-    if plan is None:
-        return None
-    return np.asarray(plan[0][stride - 1 :: stride], np.float32)
-
-
-def label_score(pose, label, max_linear_speed: float, horizon_dt_s: float = 0.2) -> float:
-    """A view label's score as the look-around scores a plan (``heading_scan.plan_score``
-    without the risk test): its mean forward speed over the horizon / ``max_linear_speed``."""
-    from ea_nav_core.data.samples import poses_to_actions
-
-    chain = np.concatenate([np.asarray(pose, np.float64)[None], label], axis=0)
-    return float(poses_to_actions(chain, horizon_dt_s)[:, 0].mean()) / max_linear_speed
 
 
 def scan_view_arrays(
@@ -83,6 +61,7 @@ def scan_view_arrays(
     world (None where the expert has no path from there); ``weight`` + 1 rows each."""
     if weight < 1:
         raise ValueError(f'scan view weight must be >= 1, got {weight}')
+    from ea_nav_core.data.view_labels import view_label
     from ea_nav_core.sim.camera import CameraConfig
     from ea_nav_core.sim.episodes import episode_metadata, spec_world
     from ea_nav_core.sim.expert import PathPlanner
