@@ -285,6 +285,19 @@ def test_a_few_steps_lower_the_loss_on_a_fixed_batch():
 # --- checkpoints ------------------------------------------------------------------------------
 
 
+def test_saving_one_model_twice_gives_the_same_bytes(tiny, tmp_path):
+    # safetensors orders the metadata keys at random; the header is written sorted
+    extra = {key: str(i) for i, key in enumerate('abcdefgh')}
+    files = [tmp_path / f'm{i}.safetensors' for i in range(4)]
+    for path in files:
+        save_checkpoint(tiny, path, extra)
+    assert len({path.read_bytes() for path in files}) == 1
+    assert {k: v for k, v in read_metadata(files[0]).items() if k in extra} == extra
+    loaded = load_checkpoint(files[0])
+    for name, tensor in tiny.state_dict().items():
+        assert torch.equal(loaded.state_dict()[name], tensor.float()), name
+
+
 def test_save_load_gives_the_same_outputs(tiny, tmp_path):
     path = tmp_path / 'm.safetensors'
     save_checkpoint(tiny, path, {'trained': 'false'})

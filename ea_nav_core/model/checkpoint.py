@@ -48,6 +48,29 @@ def save_checkpoint(model: EANav, path, extra_metadata: dict[str, str] | None = 
     # a crash mid-write leaves the previous checkpoint, never a truncated one
     with atomic_path(path, keep_extension=True) as tmp:
         save_file(state, str(tmp), metadata=metadata)
+        _sort_header(tmp)
+
+
+def _sort_header(path) -> None:
+    """Rewrite a .safetensors header with sorted keys, so equal contents give equal bytes.
+
+    safetensors writes the metadata keys in a random order (a hash map), so saving one model
+    twice gave two files with different sha256. The header is JSON after an 8-byte
+    little-endian length, padded with spaces so the data starts on an 8-byte boundary; the
+    tensors' offsets count from the data's start, so a header of another length is fine.
+    """
+    import json
+
+    with open(path, 'rb') as f:
+        raw = f.read()
+    n = int.from_bytes(raw[:8], 'little')
+    header = json.loads(raw[8 : 8 + n])
+    text = json.dumps(header, sort_keys=True, separators=(',', ':'), ensure_ascii=False).encode()
+    text += b' ' * (-(8 + len(text)) % 8)
+    with open(path, 'wb') as f:
+        f.write(len(text).to_bytes(8, 'little'))
+        f.write(text)
+        f.write(raw[8 + n :])
 
 
 def read_metadata(path) -> dict[str, str]:
