@@ -8,6 +8,7 @@ config's model raises ``CheckpointError`` naming the tensor.
 
 from __future__ import annotations
 
+import json
 import os
 
 import torch
@@ -59,8 +60,6 @@ def _sort_header(path) -> None:
     little-endian length, padded with spaces so the data starts on an 8-byte boundary; the
     tensors' offsets count from the data's start, so a header of another length is fine.
     """
-    import json
-
     with open(path, 'rb') as f:
         raw = f.read()
     n = int.from_bytes(raw[:8], 'little')
