@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ea_nav_core.evaluate.report import fmt_rate
 from ea_nav_core.frames import wrap_angle
 from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE, plan_score
-from ea_nav_core.metrics import wilson_interval
 
 __all__ = [
     'ScanChoice',
@@ -177,12 +177,6 @@ def scan_choice(
     ]
 
 
-def _rate(matches: list[bool]) -> str:
-    n, k = len(matches), sum(matches)
-    lo, hi = wilson_interval(k, n)
-    return f'{100.0 * k / n:.1f} [{100.0 * lo:.1f}, {100.0 * hi:.1f}]'
-
-
 def scan_choice_markdown(choices: list[ScanChoice], title: str = '') -> str:
     """Per (robot, kind, size) and pooled: the share of starts whose choice points at the
     expected route, for the policy and for the expert's scores, and how often it scanned."""
@@ -200,7 +194,8 @@ def scan_choice_markdown(choices: list[ScanChoice], title: str = '') -> str:
         expert = [c.expert_route == c.expected_route for c in cs]
         scanned = 100.0 * sum(c.scanned for c in cs) / len(cs)
         lines.append(
-            f'| {robot} | {kind} | {size} | {len(cs)} | {_rate(ours)} | {_rate(expert)} '
+            f'| {robot} | {kind} | {size} | {len(cs)} | {fmt_rate(sum(ours), len(cs))} '
+            f'| {fmt_rate(sum(expert), len(cs))} '
             f'| {scanned:.0f} |'
         )
     return '\n'.join(lines) + '\n'

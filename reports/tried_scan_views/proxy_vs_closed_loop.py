@@ -11,11 +11,7 @@ import numpy as np
 HERE = 'reports/tried_scan_views'
 R14 = 'candidates/r14/fresh_worlds'
 RUNS = [  # name, scan-choice table, closed-loop episode CSV
-    (
-        'r14',
-        f'{HERE}/scan_choice/r14.md',
-        'candidates/r14/fresh_worlds/table5_embodiment_episodes.csv',
-    ),
+    ('r14', f'{HERE}/scan_choice/r14.md', f'{R14}/table5_embodiment_episodes.csv'),
     ('r15', f'{HERE}/scan_choice/r15.md', f'{HERE}/r15/table5_embodiment_episodes.csv'),
     ('r15b', f'{HERE}/scan_choice/r15b.md', f'{HERE}/r15b/table5_embodiment_episodes.csv'),
     ('soup4', f'{HERE}/scan_choice/soup4.md', 'reports/tried_soup/table5_embodiment_episodes.csv'),
