@@ -93,7 +93,7 @@ def test_bad_weights_are_named(two_files, tmp_path, weights, message):
 
 def test_cli_writes_the_mean_and_reports_errors(two_files, tmp_path, capsys):
     pa, pb = two_files
-    out = tmp_path / 'soup.safetensors'
+    out = tmp_path / 'soup3' / 'model.safetensors'  # a folder not made yet, as in the chain
     assert main(['average', str(pa), str(pb), '--out', str(out)]) == 0
     assert out.is_file()
     assert main(['average', str(pa), '--out', str(tmp_path / 'one.safetensors')]) == 2

@@ -14,6 +14,8 @@ from ea_nav_core.cli import build_parser
 SCRIPTS = Path(__file__).resolve().parents[1] / 'scripts'
 # script, the fewest ``ea-nav rebuild`` runs it holds
 CHAINS = [('rebuild_shipped.sh', 8), ('rebuild_compact.sh', 2)]
+# the commands a chain may run: runs, single stages, weight means, and the evaluation after
+ALLOWED = {'rebuild', 'train', 'average', 'eval', 'compare'}
 
 
 def _commands(script: str) -> list[list[str]]:
@@ -37,10 +39,34 @@ def _commands(script: str) -> list[list[str]]:
 def test_every_command_of_the_rebuild_chain_parses_with_the_cli(script, runs):
     commands = _commands(script)
     assert [c[0] for c in commands].count('rebuild') >= runs
-    assert {c[0] for c in commands} == {'rebuild', 'eval', 'compare'}
+    kinds = {c[0] for c in commands}
+    assert {'rebuild', 'eval', 'compare'} <= kinds <= ALLOWED
     parser = build_parser()
     for argv in commands:
         parser.parse_args(argv)  # argparse exits (the test fails) on an unknown flag or value
+
+
+def _made_from(parsed) -> tuple[list[str], dict[str, set[str]]]:
+    """The models the chain writes, in order, and for each the data folders it was last trained
+    on (a run's own expert data, its new round and the rounds it lists; a mean, its inputs')."""
+    made, behind = [], {}
+    for a in parsed:
+        if a.command == 'rebuild':
+            model = f'{a.out_dir}/model.safetensors'
+            own = {f'{a.out_dir}/data/expert', f'{a.out_dir}/data/dagger_{a.dagger_rounds}'}
+            behind[model] = own | set(a.extra_data)
+        elif a.command == 'train':
+            assert a.init_from in made, f'{a.out_dir} starts from {a.init_from}, not made before'
+            model = f'{a.out_dir}/model.safetensors'
+            behind[model] = set(a.data)
+        elif a.command == 'average':
+            assert len(a.checkpoints) >= 2 and set(a.checkpoints) <= set(made), a.checkpoints
+            model = a.out
+            behind[model] = set().union(*(behind[c] for c in a.checkpoints))
+        else:
+            continue
+        made.append(model)
+    return made, behind
 
 
 @pytest.mark.parametrize('script', [c[0] for c in CHAINS])
@@ -57,9 +83,10 @@ def test_each_rebuild_run_continues_an_earlier_one_and_the_evaluation_the_last(s
         assert run.dagger_rounds >= run.first_round
         for d in run.extra_data:  # round data of earlier runs of the chain
             assert any(d.startswith(e + '/data/dagger_') for e in earlier), d
-    last = runs[-1]
+    made, behind = _made_from(parsed)
     (evaluation,) = [a for a in parsed if a.command == 'eval']
-    assert evaluation.checkpoint == f'{last.out_dir}/model.safetensors'
-    assert f'{last.out_dir}/data/dagger_{last.dagger_rounds}' in evaluation.train_data
-    assert f'{last.out_dir}/data/expert' in evaluation.train_data
-    assert set(last.extra_data) <= set(evaluation.train_data)
+    assert evaluation.checkpoint == made[-1]  # the last model the chain makes is the one evaluated
+    # every data folder behind it keeps its worlds out of the evaluation
+    assert behind[made[-1]] <= set(evaluation.train_data), behind[made[-1]] - set(
+        evaluation.train_data
+    )
