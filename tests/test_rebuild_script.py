@@ -48,12 +48,15 @@ def test_every_command_of_the_rebuild_chain_parses_with_the_cli(script, runs):
 
 def _made_from(parsed) -> tuple[list[str], dict[str, set[str]]]:
     """The models the chain writes, in order, and for each the data folders it was last trained
-    on (a run's own expert data, its new round and the rounds it lists; a mean, its inputs')."""
+    on (a run's own expert data, views and new round, and the rounds it lists; a mean, its
+    inputs')."""
     made, behind = [], {}
     for a in parsed:
         if a.command == 'rebuild':
             model = f'{a.out_dir}/model.safetensors'
             own = {f'{a.out_dir}/data/expert', f'{a.out_dir}/data/dagger_{a.dagger_rounds}'}
+            if a.scan_views:  # still views for the look-around, trained on as well
+                own.add(f'{a.out_dir}/data/scan_views')
             behind[model] = own | set(a.extra_data)
         elif a.command == 'train':
             assert a.init_from in made, f'{a.out_dir} starts from {a.init_from}, not made before'

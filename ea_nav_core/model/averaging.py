@@ -98,6 +98,5 @@ def average_checkpoints(
         [{'file': str(p), 'sha256_16': _sha256_prefix(p)} for p in paths]
     )
     meta[AVERAGED_WEIGHTS_KEY] = json.dumps([round(w, 6) for w in weights])
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
     save_checkpoint(first, out, extra_metadata=meta)
     return meta
