@@ -31,7 +31,7 @@ class CheckpointError(ValueError):
 
 def save_checkpoint(model: EANav, path, extra_metadata: dict[str, str] | None = None) -> None:
     """Write every parameter and buffer (float32 copies) and the config to ``path``."""
-    from safetensors.torch import save
+    from safetensors.torch import save_file
 
     path = os.fspath(path)
     if not path.endswith('.safetensors'):
@@ -47,27 +47,31 @@ def save_checkpoint(model: EANav, path, extra_metadata: dict[str, str] | None = 
     for name, tensor in model.state_dict().items():
         t = tensor.detach().to('cpu')
         state[name] = (t.float() if t.is_floating_point() else t).contiguous().clone()
-    data = _sort_header(save(state, metadata=metadata))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     # a crash mid-write leaves the previous checkpoint, never a truncated one
     with atomic_path(path, keep_extension=True) as tmp:
-        tmp.write_bytes(data)
+        save_file(state, str(tmp), metadata=metadata)
+        _sort_header(tmp)
 
 
-def _sort_header(raw: bytes) -> bytes:
-    """The same .safetensors bytes with the header's keys sorted, so equal contents give equal
-    bytes.
+def _sort_header(path) -> None:
+    """Rewrite a .safetensors header with sorted keys, so equal contents give equal bytes.
 
     safetensors writes the metadata keys in a random order (a hash map), so saving one model
     twice gave two files with different sha256. The header is JSON after an 8-byte
     little-endian length, padded with spaces so the data starts on an 8-byte boundary; the
     tensors' offsets count from the data's start, so a header of another length is fine.
     """
+    with open(path, 'rb') as f:
+        raw = f.read()
     n = int.from_bytes(raw[:8], 'little')
     header = json.loads(raw[8 : 8 + n])
     text = json.dumps(header, sort_keys=True, separators=(',', ':'), ensure_ascii=False).encode()
     text += b' ' * (-(8 + len(text)) % 8)
-    return len(text).to_bytes(8, 'little') + text + raw[8 + n :]
+    with open(path, 'wb') as f:
+        f.write(len(text).to_bytes(8, 'little'))
+        f.write(text)
+        f.write(raw[8 + n :])
 
 
 def read_metadata(path) -> dict[str, str]:
