@@ -8,6 +8,7 @@
     ea-nav rebuild --out-dir runs/rebuild   # the shipped checkpoint, end to end, resumable
     ea-nav average a.safetensors b.safetensors --out soup.safetensors   # weight mean
     ea-nav scan-choice reports/table5_embodiment_episodes.csv   # where the look-around faces
+    ea-nav gate-roc --checkpoint a.safetensors b.safetensors   # the risk gate's separation
     ea-nav bag-info run.bag --bag-layout realsense_ros1   # what a bag offers for fine-tuning
 
 ``ea-nav train`` has one flag per field of ``ea_nav_core.train.config.TrainConfig``
@@ -312,6 +313,49 @@ def _timeouts(args: argparse.Namespace) -> int:
     return 0
 
 
+def _gate_roc(args: argparse.Namespace) -> int:
+    import time
+
+    import torch
+
+    from ea_nav_core.data.samples import model_timing
+    from ea_nav_core.evaluate.config import EvalConfig
+    from ea_nav_core.evaluate.gate_roc import gate_roc_markdown, gate_roc_rows
+    from ea_nav_core.evaluate.offline import predict_test_set_shared
+    from ea_nav_core.evaluate.run import held_out_records, table2_test_set, training_world_seeds
+    from ea_nav_core.model.checkpoint import load_checkpoint
+    from ea_nav_core.sim.simulator import CONTROL_DT_S
+
+    torch.set_num_threads(args.threads)
+    paths = [_checkpoint_arg(c, 'gate-roc') for c in args.checkpoint]
+    models = [load_checkpoint(p) for p in paths]
+    cfg = EvalConfig(
+        out=args.work_dir, test_data=args.test_data, workers=args.workers, test_labels='exact'
+    )
+    t0 = time.perf_counter()
+    records, _ = held_out_records(cfg, training_world_seeds(args.train_data))
+    timing = model_timing(models[0].cfg, CONTROL_DT_S)
+    for path, model in zip(paths[1:], models[1:], strict=True):
+        if model_timing(model.cfg, CONTROL_DT_S) != timing:
+            raise SystemExit(
+                f'[ea-nav gate-roc] {path} reads frames at other times than {paths[0]} '
+                '(frame_interval_s, horizon_dt_s): score it in a run of its own'
+            )
+    test = table2_test_set(cfg, records, timing)
+    delta = models[0].cfg.risk_threshold_m
+    results = {}
+    for path, model in zip(paths, models, strict=True):
+        pred, _ = predict_test_set_shared(model, records, timing, test)
+        results[path] = gate_roc_rows(pred, test.dist, test.is_gt, delta, model.cfg.max_distance_m)
+    text = (
+        f"Spatial Perception's separation on Table 2's test set ({len(records)} held-out "
+        f'episodes, {len(test)} samples, exact labels; high-risk: label minimum < {delta:g} m; '
+        f'{time.perf_counter() - t0:.0f} s)\n\n' + gate_roc_markdown(results, delta)
+    )
+    _print_and_write(text, args.out, 'gate-roc')
+    return 0
+
+
 def _average(args: argparse.Namespace) -> int:
     from ea_nav_core.model.averaging import average_checkpoints
 
@@ -481,6 +525,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     to.add_argument('--out', default='', help='also write the Markdown table here')
     to.set_defaults(func=_timeouts)
+
+    gr = sub.add_parser(
+        'gate-roc',
+        help="Spatial Perception's separation of risky from safe trajectories (AUC, TPR at a "
+        'FAR), apart from its threshold',
+    )
+    gr.add_argument('--checkpoint', nargs='+', default=[''], help='[default: the shipped one]')
+    gr.add_argument('--train-data', nargs='*', default=[], help='training dirs: worlds dropped')
+    gr.add_argument(
+        '--test-data', default='', help="held-out episodes [default: made as ea-nav eval's]"
+    )
+    gr.add_argument('--work-dir', default='runs/gate_roc', help='where the test set is made')
+    gr.add_argument('--workers', type=int, default=2)
+    gr.add_argument('--threads', type=int, default=1)
+    gr.add_argument('--out', default='', help='also write the Markdown here')
+    gr.set_defaults(func=_gate_roc)
 
     avg = sub.add_parser(
         'average', help='the weighted mean of checkpoints fine-tuned from one start (a soup)'

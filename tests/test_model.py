@@ -371,3 +371,39 @@ def test_distance_loss_near_gain_weighs_errors_at_obstacles_up():
     )
     assert near > 3.0 * far  # 1 + 3 exp(-0.2) = 3.46 vs 1 + 3 exp(-5) = 1.02
     assert far == pytest.approx(plain[1] * (1 + 3 * math.exp(-5.0)), rel=1e-5)
+
+
+def test_gate_loss_scores_the_thresholded_minimum():
+    from ea_nav_core.model.losses import gate_loss
+
+    target = torch.tensor([[2.0, 0.3, 2.0], [2.0, 0.8, 2.0]])  # risky, safe (delta 0.5)
+    mask = torch.ones(2, dtype=torch.bool)
+    right = torch.tensor([[2.0, 0.2, 2.0], [2.0, 0.9, 2.0]])
+    wrong = torch.tensor([[2.0, 0.9, 2.0], [2.0, 0.2, 2.0]])  # a miss and a false alarm
+    assert float(gate_loss(wrong, target, mask, 0.5, 0.1)) > 5 * float(
+        gate_loss(right, target, mask, 0.5, 0.1)
+    )
+    # only the waypoint holding the minimum gets a gradient, pushed across the threshold
+    pred = wrong.clone().requires_grad_(True)
+    gate_loss(pred, target, mask, 0.5, 0.1).backward()
+    # descent lowers the missed minimum and raises the false alarm's
+    assert pred.grad[0, 1] > 0 and pred.grad[1, 1] < 0
+    assert float(pred.grad[:, [0, 2]].abs().sum()) == 0.0
+    assert float(gate_loss(wrong, target, torch.zeros(2, dtype=torch.bool), 0.5, 0.1)) == 0.0
+
+
+def test_gate_weight_adds_the_gate_term_and_keeps_old_config_json():
+    torch.manual_seed(0)
+    cfg = EANavConfig.preset('tiny')
+    assert 'distance_gate_weight' not in cfg.to_json()  # files from before it keep their bytes
+    assert EANavConfig.from_json(cfg.to_json()) == cfg
+    gated = dataclasses.replace(cfg, distance_gate_weight=0.5)
+    assert EANavConfig.from_json(gated.to_json()) == gated
+    model = EANav(cfg).eval()
+    batch = make_batch(cfg)
+    with torch.no_grad():
+        _, plain = model(batch)
+        model.cfg = gated
+        _, logs = model(batch)
+    assert 'loss_gate' not in plain and logs['loss_gate'] > 0
+    assert logs['loss'] == pytest.approx(plain['loss'] + 0.5 * logs['loss_gate'], rel=1e-5)

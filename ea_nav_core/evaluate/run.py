@@ -185,16 +185,13 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
     return written
 
 
-def _offline_experiments(cfg: EvalConfig, exps: set, ours, records, timing, facts) -> list[Path]:
-    """Tables 2 and 3 on the held-out test set, in this process; their numbers go to ``facts``."""
-    from ea_nav_core.evaluate.experiments_offline import correction_table, perception_table
+def table2_test_set(cfg: EvalConfig, records, timing):
+    """Tables 2-3's labelled samples of the held-out ``records``: every size of
+    ``cfg.size_base``, every ``cfg.test_frame_stride``-th frame, ``cfg.test_labels`` labels."""
     from ea_nav_core.evaluate.offline import build_test_set
-    from ea_nav_core.evaluate.offline import predict_test_set_shared as predict_test_set
     from ea_nav_core.sim.catalogue import square_sizes
 
-    written: list[Path] = []
-    t0 = time.perf_counter()
-    test = build_test_set(
+    return build_test_set(
         records,
         timing,
         square_sizes(cfg.size_base),
@@ -203,6 +200,16 @@ def _offline_experiments(cfg: EvalConfig, exps: set, ours, records, timing, fact
         labels=cfg.test_labels,
         progress=cfg.progress,
     )
+
+
+def _offline_experiments(cfg: EvalConfig, exps: set, ours, records, timing, facts) -> list[Path]:
+    """Tables 2 and 3 on the held-out test set, in this process; their numbers go to ``facts``."""
+    from ea_nav_core.evaluate.experiments_offline import correction_table, perception_table
+    from ea_nav_core.evaluate.offline import predict_test_set_shared as predict_test_set
+
+    written: list[Path] = []
+    t0 = time.perf_counter()
+    test = table2_test_set(cfg, records, timing)
     n_frames = len({tuple(f) for f in test.frame.tolist()})
     _log(
         f'test set ({cfg.test_labels} labels): {len(test)} samples from {n_frames} frames '

@@ -71,6 +71,7 @@ _NUMBER_RULES = (
             'distance_loss_weight',
             'correction_loss_weight',
             'distance_near_gain',
+            'distance_gate_weight',
             'dropout',
             'risk_threshold_m',
         ),
@@ -85,6 +86,14 @@ _VECTORS = (
     ('embodiment_mean', 4),
     ('embodiment_scale', 4),
 )
+
+
+# The gate term's logistic temperature, m: a 0.1 m error at the threshold is e^1 in odds.
+GATE_TEMPERATURE_M = 0.1
+# Fields added after checkpoints were shipped, with their defaults: to_json leaves a field out
+# while it holds its default, so a file written before the field existed is rewritten (an
+# average, a copy) to the same bytes; from_json fills it in from the default.
+_LATER_FIELDS = {'distance_gate_weight': 0.0}
 
 
 @dataclass(frozen=True)
@@ -155,6 +164,11 @@ class EANavConfig:
     # plain regression). The shipped recipe's stage 2 sets gain 3 (see the model card).
     distance_near_gain: float = 0.0
     distance_near_scale_m: float = 0.5
+    # weight of the gate term (losses.gate_loss): a logistic loss on "predicted minimum under
+    # risk_threshold_m" against the label's minimum, temperature GATE_TEMPERATURE_M. 0: none
+    # (every checkpoint before 2026-12-25, evening; left out of to_json at 0, so their files
+    # and the files rebuilt from them keep their bytes)
+    distance_gate_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for names, ok, msg in _NUMBER_RULES:
@@ -261,7 +275,11 @@ class EANavConfig:
         return replace(base, **overrides) if overrides else base
 
     def to_json(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        data = asdict(self)
+        for name, default in _LATER_FIELDS.items():
+            if data[name] == default:
+                del data[name]
+        return json.dumps(data, sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> EANavConfig:

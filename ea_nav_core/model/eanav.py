@@ -17,7 +17,7 @@ from torch import nn
 
 from . import kinematics, losses
 from .action_prediction import ActionPrediction
-from .config import EANavConfig
+from .config import GATE_TEMPERATURE_M, EANavConfig
 from .input_encoder import InputEncoder
 from .normalisation import Normaliser
 from .risk_aware_correction import RiskAwareCorrection
@@ -192,6 +192,16 @@ class EANav(nn.Module):
                 cfg.distance_near_gain,
                 cfg.distance_near_scale_m,
             )
+            if cfg.distance_gate_weight > 0.0:
+                loss_gate = losses.gate_loss(
+                    dist,
+                    batch['dist'].float(),
+                    batch['dist_mask'].bool(),
+                    cfg.risk_threshold_m,
+                    GATE_TEMPERATURE_M,
+                )
+                loss = loss + cfg.distance_gate_weight * loss_gate
+                logs['loss_gate'] = float(loss_gate.detach())
             logits = self.predict_feasibility_logits(shared, z_dist, batch['traj'])
             loss_corr = losses.correction_loss(
                 logits, batch['feasible'], batch['corr_mask'].bool()

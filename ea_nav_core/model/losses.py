@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-__all__ = ['action_loss', 'distance_loss', 'correction_loss', 'masked_mean']
+__all__ = ['action_loss', 'distance_loss', 'gate_loss', 'correction_loss', 'masked_mean']
 
 
 def masked_mean(per_sample: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -45,6 +45,27 @@ def distance_loss(
     if near_gain > 0.0:
         per = per * (1.0 + near_gain * torch.exp(-target.clamp(min=0.0) / near_scale_m))
     return masked_mean(per.mean(dim=-1), mask)
+
+
+def gate_loss(
+    pred_m: torch.Tensor,
+    target_m: torch.Tensor,
+    mask: torch.Tensor,
+    delta_m: float,
+    temperature_m: float,
+) -> torch.Tensor:
+    """Logistic loss of the risk gate's own decision: is the trajectory's predicted minimum
+    distance (B, H) -> (B,) under ``delta_m`` exactly when its label's minimum is.
+
+    ``sigmoid((delta - min_pred) / temperature)`` is the predicted probability of "high risk",
+    the label ``min(target) < delta``; the gradient reaches the waypoint that holds the minimum.
+    The per-waypoint Huber of ``distance_loss`` spends itself on every waypoint alike, far
+    ones included; this term is spent where the node's gate decides.
+    """
+    logits = (delta_m - pred_m.min(dim=-1).values) / temperature_m
+    label = (target_m.min(dim=-1).values < delta_m).to(logits.dtype)
+    per = F.binary_cross_entropy_with_logits(logits, label, reduction='none')
+    return masked_mean(per, mask)
 
 
 def correction_loss(

@@ -39,6 +39,9 @@ class TrainConfig:
     # Spatial Perception's near-obstacle loss gain (EANavConfig.distance_near_gain); None: keep
     # the model's (the preset's 0, or what the --init-from checkpoint stored)
     distance_near_gain: float | None = None
+    # weight of Spatial Perception's gate term (EANavConfig.distance_gate_weight, a logistic
+    # loss on "predicted minimum < delta_s"); None: keep the model's
+    distance_gate_weight: float | None = None
     use_embodiment_token: bool = True  # False: the paper's Fig. 7(b) ablation
     init_from: str = ''  # stage 2 starts from the stage 1 checkpoint (.safetensors)
     freeze_encoders: bool = True  # stage 2 only: RGB and depth encoders frozen (the paper)
@@ -127,8 +130,9 @@ class TrainConfig:
         for name in ('bag_topic', 'bag_topics_yaml', 'bag_layout', 'bag_mount', 'bag_intrinsics'):
             if not values[name]:
                 skip.add(name)
-        if values['distance_near_gain'] is None:  # joined later too
-            skip.add('distance_near_gain')
+        for name in ('distance_near_gain', 'distance_gate_weight'):  # joined later too
+            if values[name] is None:
+                skip.add(name)
         if not values['feasible_clearance_m']:
             skip.add('feasible_clearance_m')
         if not values['heads_only']:

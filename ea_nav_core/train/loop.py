@@ -43,6 +43,8 @@ def build_model(cfg: TrainConfig):
         weights['action_dim_weights'] = tuple(float(v) for v in cfg.action_dim_weights)
     if cfg.distance_near_gain is not None:
         weights['distance_near_gain'] = float(cfg.distance_near_gain)
+    if cfg.distance_gate_weight is not None:
+        weights['distance_gate_weight'] = float(cfg.distance_gate_weight)
     if cfg.init_from:
         start = load_checkpoint(cfg.init_from)
         start_cfg = start.cfg
