@@ -94,16 +94,17 @@ ea rebuild --out-dir "$OUT/r15" "${common[@]}" --dagger-scan \
   --dagger-robots turtlebot4 turtlebot4 go2 go2 scaled_robot scaled_robot turtlebot3_burger \
   --scan-views 2000 --scan-view-headings 12 --scan-view-weight 2
 # r15b: the views alone: behaviour cloning and stage 2 from r11 on r15's expert data and views
+train_common=(--preset tiny --depth-grid 0 --max-depth-m 0 --action-dim-weights 1 1 12
+  --batch-size 64 --hindsight-prob 0.3 --seed 0 --threads 1 --log-every 50 --ckpt-every 250
+  --resume)
 ea train --stage pretrain --out-dir "$OUT/r15b/bc" \
   --data "$OUT/r15/data/expert" "$OUT/r15/data/scan_views" \
   --init-from "$OUT/r11/model.safetensors" --steps 1500 --lr-max 5e-4 --lr-min 5e-5 \
-  --preset tiny --depth-grid 0 --max-depth-m 0 --action-dim-weights 1 1 12 --batch-size 64 \
-  --hindsight-prob 0.3 --seed 0 --threads 1 --log-every 50 --ckpt-every 250 --resume
+  "${train_common[@]}"
 ea train --stage finetune --out-dir "$OUT/r15b/stage2" \
   --data "$OUT/r15/data/expert" "$OUT/r15/data/scan_views" \
   --init-from "$OUT/r15b/bc/model.safetensors" --steps 1500 --exact-labels --label-stride 4 \
-  --preset tiny --depth-grid 0 --max-depth-m 0 --action-dim-weights 1 1 12 --batch-size 64 \
-  --hindsight-prob 0.3 --seed 0 --threads 1 --log-every 50 --ckpt-every 250 --resume
+  "${train_common[@]}"
 # the shipped file (since 2026-12-25): the uniform mean of r11, r15 and r15b, r11's tau 0.7
 ea average "$OUT/r11/model.safetensors" "$OUT/r15/model.safetensors" \
   "$OUT/r15b/stage2/model.safetensors" --out "$OUT/soup3/model.safetensors"

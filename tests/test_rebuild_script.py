@@ -20,15 +20,16 @@ ALLOWED = {'rebuild', 'train', 'average', 'eval', 'compare'}
 
 def _commands(script: str) -> list[list[str]]:
     text = (SCRIPTS / script).read_text().replace('\\\n', ' ')
-    found = re.search(r'^common=\((.*)\)$', text, re.M)
-    common = found.group(1) if found else ''
+    arrays = re.findall(r'^([a-z_]+)=\(([^)]*)\)$', text, re.M)  # common=(...), ...
     defaults = re.findall(r'^([A-Z_]+)=\$\{\1:-([^}]*)\}$', text, re.M)
     commands = []
     for line in text.splitlines():
         line = line.strip()
         if not line.startswith('ea ') or line.startswith('ea()'):
             continue
-        line = line.split(' > ')[0].replace('"${common[@]}"', common).replace('$OUT', 'OUT')
+        line = line.split(' > ')[0].replace('$OUT', 'OUT')
+        for name, value in arrays:
+            line = line.replace(f'"${{{name}[@]}}"', value)
         for name, default in defaults:  # THREADS=${THREADS:-2}: the value a plain run uses
             line = line.replace(f'"${name}"', default)
         commands.append(shlex.split(line)[1:])

@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+from ea_nav_core.metrics import perception_metrics
+
 __all__ = ['separation', 'gate_roc_rows', 'gate_roc_markdown', 'FAR_TARGETS']
 
 FAR_TARGETS = (0.01, 0.03, 0.05)
@@ -65,10 +67,9 @@ def gate_roc_rows(pred, dist, is_plan, delta: float, max_distance_m: float) -> d
     plan = np.asarray(is_plan, bool)
     rows = {}
     for name, m in (('all', np.ones_like(plan)), ('recorded plans', plan), ('risk', ~plan)):
-        r = separation(pm[m], tm[m], delta)
-        r['TPR'] = float(np.mean(pm[m][tm[m] < delta] < delta)) if r['n_high'] else math.nan
-        r['FAR'] = float(np.mean(pm[m][tm[m] >= delta] < delta)) if r['n_safe'] else math.nan
-        rows[name] = r
+        at_delta = perception_metrics(pm[m], tm[m], delta=delta)  # Table 2's operating point
+        rows[name] = separation(pm[m], tm[m], delta)
+        rows[name].update(TPR=at_delta['TPR'], FAR=at_delta['FAR'])
     return rows
 
 
