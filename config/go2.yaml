@@ -50,6 +50,9 @@ ea_nav:
     correction_min_clearance: -1.0
     # Forward speed cap near predicted obstacles never drops below this fraction; 1: no cap.
     risk_speed_floor: 1.0
+    # Forward speed sent: a risk-free plan's v this many actions ahead (the policy cannot see its
+    # own speed, so every plan starts slow); 0: the first action.
+    speed_lookahead_steps: 0
     # Check every command against the obstacles seen in depth (needs camera_info).
     depth_guard: true
     # Before driving to a new goal, turn in place once and face the heading the policy drives

@@ -356,6 +356,41 @@ def _gate_roc(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trace(args: argparse.Namespace) -> int:
+    from ea_nav_core.atomic_files import write_text_atomic
+    from ea_nav_core.embodiment import ROBOT_PROFILES
+    from ea_nav_core.evaluate.trace import trace_csv, trace_episode, trace_table
+    from ea_nav_core.sim.catalogue import BODY_SCALE_FACTORS
+    from ea_nav_core.sim.worlds import WORLD_KINDS
+
+    checkpoint = _checkpoint_arg(args.checkpoint, 'trace')
+    if args.kind not in WORLD_KINDS:
+        raise SystemExit(f'[ea-nav trace] --kind {args.kind!r}: choose one of {list(WORLD_KINDS)}')
+    if args.robot not in ROBOT_PROFILES:
+        raise SystemExit(
+            f'[ea-nav trace] --robot {args.robot!r}: choose one of {sorted(ROBOT_PROFILES)}'
+        )
+    if args.size and args.size not in BODY_SCALE_FACTORS:
+        raise SystemExit(
+            f'[ea-nav trace] --size {args.size!r}: choose one of {list(BODY_SCALE_FACTORS)} '
+            "or '' (the robot's own body)"
+        )
+    result = trace_episode(
+        checkpoint,
+        args.kind,
+        args.seed,
+        args.robot,
+        args.size,
+        speed_lookahead_steps=args.speed_lookahead_steps,
+        max_steps=args.max_steps,
+    )
+    print(trace_table(result, args.every))
+    if args.out:
+        write_text_atomic(Path(args.out), trace_csv(result.rows))
+        print(f'[ea-nav trace] wrote {args.out} ({len(result.rows)} ticks)')
+    return 0
+
+
 def _average(args: argparse.Namespace) -> int:
     from ea_nav_core.model.averaging import average_checkpoints
 
@@ -525,6 +560,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     to.add_argument('--out', default='', help='also write the Markdown table here')
     to.set_defaults(func=_timeouts)
+
+    tr = sub.add_parser(
+        'trace', help="one closed-loop episode of the node's method, tick by tick (state, plan)"
+    )
+    tr.add_argument('--checkpoint', default='', help='[default: the shipped one]')
+    tr.add_argument('--kind', required=True, help='world kind (gap, overhang, curb, hard, ...)')
+    tr.add_argument('--seed', type=int, required=True, help='world seed')
+    tr.add_argument('--robot', default='turtlebot4', help='[default: turtlebot4]')
+    tr.add_argument('--size', default='', help="Body, Body+ or Body++ [default: '', its own]")
+    tr.add_argument(
+        '--speed-lookahead-steps', type=int, default=0, help='the node parameter [default: 0]'
+    )
+    tr.add_argument('--max-steps', type=int, default=0, help='0: the evaluation step limit')
+    tr.add_argument('--every', type=int, default=10, help='print every n-th tick [default: 10]')
+    tr.add_argument('--out', default='', help='also write every tick as CSV here')
+    tr.set_defaults(func=_trace)
 
     gr = sub.add_parser(
         'gate-roc',

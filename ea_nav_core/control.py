@@ -58,6 +58,20 @@ also slow and stop the small body at the edges of a narrow gap, which it then av
 (``ea_nav_core.safety``), which judges geometry instead of predictions, cuts collisions further
 without that cost, so it is what runs by default.
 
+Speed lookahead (``speed_lookahead_steps``, default 0: the first action; the node's parameter
+of the same name): the forward speed sent is the final plan's v that many actions ahead, for a
+plan that is not risky (``command_lookahead``; ``turn_lookahead_steps`` does the same for w).
+Why: the policy cannot see its own speed, so from any frame its plan starts near standstill and
+ramps up (``ea-nav trace``: the Go2 driving 0.36 m/s gets a first action of 0.05 m/s); sending
+the first action, a body that gains little speed per tick (the Go2: 0.15 of 1.0 m/s) can settle
+at a crawl, 0.04-0.13 m/s for 150 ticks with the plan's mean at 0.55. Measured with 1 on the
+shipped checkpoint (simulation; ``reports/tried_speed_lookahead/``): Table 5 SR +1.4 pp [+0.0,
++2.8] (the native Go2 at the overhang +15.0, its small body in gap worlds taking the passage
+less often), route match +0.7 [-0.8, +2.2], Table 4 hard / indoor SR -1.0 [-2.3, +0.2]; not
+the default. Applied to risky plans too it gave route match +0.1 [-1.3, +1.6]; w ahead as well
+made the native Go2 at the overhang worse (5 of 20 against 13 on a quick screen): a corrected
+plan's later turn rates alternate in sign.
+
 Goal capture (``approaching_goal``): the learned plan under-turns toward a goal that is close and
 off to the side (a goal 1.2 m away at 45 deg gives a plan heading of 11-14 deg where the expert
 turns 17-35 deg), so a body can circle the goal just outside the tolerance until it times out
@@ -88,11 +102,14 @@ __all__ = [
     'DEFAULT_CORRECTION_MIN_CLEARANCE_M',
     'DEFAULT_GOAL_CAPTURE_RADIUS_M',
     'DEFAULT_RISK_SPEED_FLOOR',
+    'DEFAULT_SPEED_LOOKAHEAD_STEPS',
+    'DEFAULT_TURN_LOOKAHEAD_STEPS',
     'DEFAULT_GOAL_TOLERANCE_M',
     'DEFAULT_RISK_THRESHOLD_M',
     'ControlDecision',
     'ControlSettings',
     'approach_command',
+    'command_lookahead',
     'InputState',
     'Level',
     'State',
@@ -116,6 +133,8 @@ TRIED_CORRECTION_MIN_CLEARANCE_M = 0.1  # the values the evaluation's ``ours_ver
 TRIED_RISK_SPEED_FLOOR = 0.2
 CAPTURE_TURN_IN_PLACE_RAD = math.radians(60.0)  # goal further off the heading: turn in place
 CAPTURE_MIN_SPEED_FRACTION = 0.25  # of max_linear_speed: a plan that slows to 0 still arrives
+DEFAULT_SPEED_LOOKAHEAD_STEPS = 0
+DEFAULT_TURN_LOOKAHEAD_STEPS = 0
 
 
 class Level(IntEnum):
@@ -164,6 +183,11 @@ class ControlSettings:
     # fraction in [0, 1] or None: the forward speed is capped at max_linear_speed x
     # max(risk_speed_floor, min(1, predicted clearance / risk_threshold_m)) (``risk_speed_cap``)
     risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
+    # steps, >= 0: the forward speed sent is the plan's v this many actions ahead instead of
+    # its first (``command_lookahead``; 0: the first action, the paper's rule)
+    speed_lookahead_steps: int = DEFAULT_SPEED_LOOKAHEAD_STEPS
+    # steps, >= 0: the same for the turn rate w
+    turn_lookahead_steps: int = DEFAULT_TURN_LOOKAHEAD_STEPS
 
     def __post_init__(self) -> None:
         for name in ('max_linear_speed', 'max_angular_speed'):
@@ -197,6 +221,10 @@ class ControlSettings:
             raise ValueError(
                 f"correction_mode must be 'full' or 'stop_only', got {self.correction_mode!r}"
             )
+        for name in ('speed_lookahead_steps', 'turn_lookahead_steps'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f'{name} must be an integer number of steps >= 0, got {value!r}')
 
     def policy_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of ``Policy.step`` that these settings fix
@@ -308,8 +336,8 @@ def from_plan(plan, settings: ControlSettings) -> ControlDecision:
     """The command from a ``ea_nav_core.policy.Plan``: reads ``cmd``, ``history_full``,
     ``stopped``, ``risky`` and ``correction_deg`` (rows policy_error .. driving of the table)."""
     try:
-        v, w = (float(c) for c in plan.cmd)
-    except (TypeError, ValueError) as exc:
+        v, w = command_lookahead(plan, settings)
+    except (TypeError, ValueError, IndexError) as exc:
         return _zero(State.POLICY_ERROR, Level.ERROR, f'policy returned no (v, w) command: {exc}')
     if not (math.isfinite(v) and math.isfinite(w)):
         return _zero(
@@ -346,6 +374,24 @@ def from_plan(plan, settings: ControlSettings) -> ControlDecision:
     else:
         state, reason = State.DRIVING, 'driving to the goal'
     return ControlDecision((v, w), state, Level.OK, reason)
+
+
+def command_lookahead(plan, settings: ControlSettings) -> tuple[float, float]:
+    """(v, w) to send from ``plan``: ``plan.cmd``, with v replaced by the final plan's forward
+    speed ``speed_lookahead_steps`` actions ahead and w by its turn rate
+    ``turn_lookahead_steps`` ahead (the last action when the plan is shorter). Only for a plan
+    Spatial Perception sees no risk along: a risky one (corrected, stop turn or not) keeps
+    ``plan.cmd``. Not clamped (``from_plan`` does that)."""
+    v, w = (float(c) for c in plan.cmd)
+    js, jw = settings.speed_lookahead_steps, settings.turn_lookahead_steps
+    if (js or jw) and not plan.risky and not plan.stopped:
+        actions = plan.actions
+        last = len(actions) - 1
+        if js:
+            v = float(actions[min(js, last)][0])
+        if jw:
+            w = float(actions[min(jw, last)][1])
+    return v, w
 
 
 def risk_speed_cap(plan, settings: ControlSettings) -> float:

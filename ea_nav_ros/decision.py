@@ -25,6 +25,7 @@ def control_settings(settings: NodeSettings) -> ControlSettings:
             None if settings.correction_min_clearance < 0 else settings.correction_min_clearance
         ),
         risk_speed_floor=None if settings.risk_speed_floor >= 1.0 else settings.risk_speed_floor,
+        speed_lookahead_steps=settings.speed_lookahead_steps,
         risk_threshold_m=settings.risk_threshold,
         correction_threshold=settings.correction_threshold,
     )

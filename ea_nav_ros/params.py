@@ -31,6 +31,7 @@ from ea_nav_core.control import (
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_GOAL_TOLERANCE_M,
     DEFAULT_RISK_THRESHOLD_M,
+    DEFAULT_SPEED_LOOKAHEAD_STEPS,
 )
 from ea_nav_core.embodiment import ROBOT_PROFILES, Embodiment, robot_profile
 from ea_nav_core.inference import INFERENCE_MODES
@@ -104,6 +105,9 @@ class NodeSettings:
     correction_min_clearance: float = CORRECTION_MIN_CLEARANCE_OFF
     # fraction: the forward speed cap never goes below it near predicted obstacles; 1: no cap
     risk_speed_floor: float = RISK_SPEED_FLOOR_OFF
+    # actions: the forward speed sent is a risk-free plan's v this many actions ahead
+    # (ea_nav_core.control.command_lookahead); 0: the first action
+    speed_lookahead_steps: int = DEFAULT_SPEED_LOOKAHEAD_STEPS
     depth_guard: bool = True  # ea_nav_core.safety.DepthGuard checks every command
     depth_guard_margin: float = DEFAULT_GUARD_MARGIN_M  # m the guard's sweep must keep
     start_scan: bool = True  # look around before driving to each goal (ea_nav_core.heading_scan)
@@ -238,6 +242,16 @@ def _descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
                 '1 turns the cap off.',
                 0.0,
                 1.0,
+            ),
+        ),
+        'speed_lookahead_steps': (
+            DEFAULT_SPEED_LOOKAHEAD_STEPS,
+            integer_descriptor(
+                "The forward speed sent is the plan's v this many actions ahead instead of its "
+                'first, for plans Spatial Perception sees no risk along (the policy cannot see '
+                'its own speed, so its plan starts slow from any frame); 0: the first action.',
+                0,
+                7,
             ),
         ),
         'depth_guard': (
@@ -485,6 +499,7 @@ def settings_from_values(values: dict[str, Any]) -> NodeSettings:
         goal_capture_radius=float(values['goal_capture_radius']),
         correction_min_clearance=float(values['correction_min_clearance']),
         risk_speed_floor=float(values['risk_speed_floor']),
+        speed_lookahead_steps=int(values['speed_lookahead_steps']),
         depth_guard=bool(values['depth_guard']),
         depth_guard_margin=float(values['depth_guard_margin']),
         start_scan=bool(values['start_scan']),
@@ -508,6 +523,7 @@ _RUNTIME_FIELDS = {
     'goal_capture_radius',
     'correction_min_clearance',
     'risk_speed_floor',
+    'speed_lookahead_steps',
     'depth_guard',
     'depth_guard_margin',
     'start_scan',

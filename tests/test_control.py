@@ -17,6 +17,7 @@ from ea_nav_core.control import (
     Level,
     State,
     approach_command,
+    command_lookahead,
     decide,
     from_plan,
     plan_and_decide,
@@ -427,3 +428,50 @@ def test_verified_correction_settings_reach_the_policy_and_are_checked():
     assert on.policy_kwargs()['correction_min_clearance_m'] == pytest.approx(0.1)
     with pytest.raises(ValueError, match='correction_min_clearance_m'):
         ControlSettings(max_linear_speed=0.3, max_angular_speed=1.5, correction_min_clearance_m=-1)
+
+
+# ------------------------------------------------------------------------ command lookahead
+def _ramp_plan(**kw):
+    """A plan that starts slow and speeds up (what the policy predicts from a standstill)."""
+    actions = np.stack([np.linspace(0.05, 0.4, 8), np.linspace(0.0, 0.7, 8)], axis=1)
+    return dataclasses.replace(make_plan((0.05, 0.0), **kw), actions=actions)
+
+
+def test_command_lookahead_takes_v_and_w_from_the_actions_named_worked_by_hand():
+    plan = _ramp_plan()
+    first = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5)
+    assert command_lookahead(plan, first) == (0.05, 0.0)  # the default: plan.cmd as it is
+    ahead = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5, speed_lookahead_steps=2)
+    assert command_lookahead(plan, ahead) == (pytest.approx(0.15), 0.0)  # v of action 2, w of 0
+    both = dataclasses.replace(ahead, turn_lookahead_steps=1)
+    assert command_lookahead(plan, both) == (pytest.approx(0.15), pytest.approx(0.1))
+    past = dataclasses.replace(ahead, speed_lookahead_steps=20)
+    assert command_lookahead(plan, past)[0] == pytest.approx(0.4)  # beyond H: the last action
+    d = from_plan(plan, dataclasses.replace(ahead, speed_lookahead_steps=7, max_linear_speed=0.3))
+    assert d.cmd == (0.3, 0.0) and d.state == State.DRIVING  # still clamped to the limit
+
+
+def test_command_lookahead_leaves_risky_plans_and_stop_turns_alone():
+    ahead = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5, speed_lookahead_steps=3)
+    stop = dataclasses.replace(_ramp_plan(risky=True, stopped=True), cmd=(0.0, 0.5))
+    assert command_lookahead(stop, ahead) == (0.0, 0.5)
+    assert from_plan(stop, ahead).cmd == (0.0, 0.5)
+    corrected = _ramp_plan(risky=True, correction_deg=10.0)
+    assert command_lookahead(corrected, ahead) == (0.05, 0.0)  # near an obstacle: the first action
+    d = from_plan(corrected, ahead)
+    assert d.cmd == (0.05, 0.0) and d.state == State.CORRECTING
+
+
+@pytest.mark.parametrize('bad', [-1, 1.5, True, None])
+def test_command_lookahead_rejects_what_is_not_a_step_count(bad):
+    with pytest.raises(ValueError, match='speed_lookahead_steps'):
+        ControlSettings(max_linear_speed=1.0, max_angular_speed=1.0, speed_lookahead_steps=bad)
+
+
+def test_the_node_passes_its_speed_lookahead_parameter_to_the_decision():
+    from ea_nav_ros.decision import control_settings
+
+    assert control_settings(_node_settings('go2')).speed_lookahead_steps == 0
+    settings = control_settings(_node_settings('go2', speed_lookahead_steps=2))
+    assert settings.speed_lookahead_steps == 2
+    assert from_plan(_ramp_plan(), settings).cmd == (pytest.approx(0.15), 0.0)

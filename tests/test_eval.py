@@ -529,6 +529,31 @@ def test_guard_margin_reaches_every_learned_method_and_the_guard():
     assert args.guard_margin == pytest.approx(0.03)
 
 
+def test_speed_lookahead_reaches_every_learned_method_and_its_controller():
+    from ea_nav_core.embodiment import ROBOT_PROFILES
+    from ea_nav_core.evaluate import parallel
+    from ea_nav_core.evaluate.run import _specs
+
+    with pytest.raises(ValueError, match='speed_lookahead_steps'):
+        EvalConfig(speed_lookahead_steps=-1)
+    default = _specs(EvalConfig(experiments=['navigation']), 'm.safetensors', 0.7, 0.5)
+    assert {s.speed_lookahead_steps for s in default.values()} == {0}
+    ahead = _specs(
+        EvalConfig(experiments=['navigation'], speed_lookahead_steps=2), 'm.safetensors', 0.7, 0.5
+    )
+    assert set(ahead) == set(default)
+    assert {s.speed_lookahead_steps for s in ahead.values()} == {2}
+    parallel._STATE['specs'] = {'ours_scan': ahead['ours_scan']}
+    parallel._STATE['policies'] = {('m.safetensors', 0.7): object()}
+    try:
+        ctrl = parallel.make_controller('ours_scan', ROBOT_PROFILES['go2'], None, 64)
+    finally:
+        parallel._STATE.update(specs={}, policies={})
+    assert ctrl.settings.speed_lookahead_steps == 2
+    args = build_parser().parse_args(['eval', '--speed-lookahead-steps', '1'])
+    assert args.speed_lookahead_steps == 1
+
+
 def test_a_robots_table5_worlds_do_not_depend_on_the_other_robots_of_the_run(tmp_path):
     """The Go2 evaluated alone gets the Go2's worlds of the default two-robot run (its place
     in ``embodiment_robots`` used to pick the seeds, so alone it got the TurtleBot 4's)."""

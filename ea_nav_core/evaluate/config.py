@@ -114,6 +114,9 @@ class EvalConfig:
     # the depth guard's clearance in m for every learned method (the node's depth_guard_margin);
     # None: its default, ``safety.DEFAULT_GUARD_MARGIN_M``
     guard_margin: float | None = None
+    # which action of the plan gives the forward speed sent, for every learned method (the
+    # node's speed_lookahead_steps; ``control.command_lookahead``); None: the default
+    speed_lookahead_steps: int | None = None
     threads: int = 2  # torch threads of the offline experiments (this process)
     workers: int = 2  # closed-loop worker processes (1: in this process), one torch thread each
     progress: bool = True  # a tqdm bar per experiment
@@ -156,6 +159,9 @@ class EvalConfig:
             math.isfinite(self.guard_margin) and self.guard_margin >= 0
         ):
             raise ValueError(f'eval.guard_margin must be finite and >= 0, got {self.guard_margin}')
+        steps = self.speed_lookahead_steps
+        if steps is not None and not (isinstance(steps, int) and steps >= 0):
+            raise ValueError(f'eval.speed_lookahead_steps must be an integer >= 0, got {steps!r}')
         if self.test_labels not in LABEL_SOURCES:
             raise ValueError(
                 f'eval.test_labels must be one of {LABEL_SOURCES}, got {self.test_labels!r}'

@@ -16,6 +16,8 @@ from ea_nav_core.control import (
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_GOAL_TOLERANCE_M,
     DEFAULT_RISK_SPEED_FLOOR,
+    DEFAULT_SPEED_LOOKAHEAD_STEPS,
+    DEFAULT_TURN_LOOKAHEAD_STEPS,
     ControlDecision,
     ControlSettings,
     plan_and_decide,
@@ -100,6 +102,8 @@ class PolicyController:
         goal_capture_radius_m: float = DEFAULT_GOAL_CAPTURE_RADIUS_M,
         correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M,
         risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR,
+        speed_lookahead_steps: int = DEFAULT_SPEED_LOOKAHEAD_STEPS,
+        turn_lookahead_steps: int = DEFAULT_TURN_LOOKAHEAD_STEPS,
         guard=None,
         start_scan: bool = False,
         scan_goal_margin: float = 0.0,
@@ -119,6 +123,8 @@ class PolicyController:
             goal_capture_radius_m=goal_capture_radius_m,
             correction_min_clearance_m=correction_min_clearance_m,
             risk_speed_floor=risk_speed_floor,
+            speed_lookahead_steps=speed_lookahead_steps,
+            turn_lookahead_steps=turn_lookahead_steps,
         )
         self.guard = guard  # an ``ea_nav_core.safety.DepthGuard`` or None
         self.scan = None

@@ -131,6 +131,11 @@ def _specs(cfg: EvalConfig, ours_path: str, tau_ours: float, tau_no_token: float
         specs = {
             k: dataclasses.replace(s, guard_margin_m=cfg.guard_margin) for k, s in specs.items()
         }
+    if cfg.speed_lookahead_steps is not None:
+        specs = {
+            k: dataclasses.replace(s, speed_lookahead_steps=cfg.speed_lookahead_steps)
+            for k, s in specs.items()
+        }
     return specs
 
 
@@ -167,6 +172,7 @@ def run_evaluation(cfg: EvalConfig) -> list[Path]:
         'workers': cfg.workers,
         'scan_accept_score': cfg.scan_accept_score,
         'guard_margin_m': cfg.guard_margin,
+        'speed_lookahead_steps': cfg.speed_lookahead_steps,
         'scan_goal_margin': cfg.scan_goal_margin,
     }
     timing = model_timing(ours.cfg, CONTROL_DT_S)
