@@ -60,7 +60,7 @@ without that cost, so it is what runs by default.
 
 Speed lookahead (``speed_lookahead_steps``, default 0: the first action; the node's parameter
 of the same name): the forward speed sent is the final plan's v that many actions ahead, for a
-plan that is not risky (``command_lookahead``; ``turn_lookahead_steps`` does the same for w).
+plan that is not risky (``command_lookahead``; w stays the first action's).
 Why: the policy cannot see its own speed, so from any frame its plan starts near standstill and
 ramps up (``ea-nav trace``: the Go2 driving 0.36 m/s gets a first action of 0.05 m/s); sending
 the first action, a body that gains little speed per tick (the Go2: 0.15 of 1.0 m/s) can settle
@@ -103,7 +103,6 @@ __all__ = [
     'DEFAULT_GOAL_CAPTURE_RADIUS_M',
     'DEFAULT_RISK_SPEED_FLOOR',
     'DEFAULT_SPEED_LOOKAHEAD_STEPS',
-    'DEFAULT_TURN_LOOKAHEAD_STEPS',
     'DEFAULT_GOAL_TOLERANCE_M',
     'DEFAULT_RISK_THRESHOLD_M',
     'ControlDecision',
@@ -134,7 +133,6 @@ TRIED_RISK_SPEED_FLOOR = 0.2
 CAPTURE_TURN_IN_PLACE_RAD = math.radians(60.0)  # goal further off the heading: turn in place
 CAPTURE_MIN_SPEED_FRACTION = 0.25  # of max_linear_speed: a plan that slows to 0 still arrives
 DEFAULT_SPEED_LOOKAHEAD_STEPS = 0
-DEFAULT_TURN_LOOKAHEAD_STEPS = 0
 
 
 class Level(IntEnum):
@@ -186,8 +184,6 @@ class ControlSettings:
     # steps, >= 0: the forward speed sent is the plan's v this many actions ahead instead of
     # its first (``command_lookahead``; 0: the first action, the paper's rule)
     speed_lookahead_steps: int = DEFAULT_SPEED_LOOKAHEAD_STEPS
-    # steps, >= 0: the same for the turn rate w
-    turn_lookahead_steps: int = DEFAULT_TURN_LOOKAHEAD_STEPS
 
     def __post_init__(self) -> None:
         for name in ('max_linear_speed', 'max_angular_speed'):
@@ -221,10 +217,11 @@ class ControlSettings:
             raise ValueError(
                 f"correction_mode must be 'full' or 'stop_only', got {self.correction_mode!r}"
             )
-        for name in ('speed_lookahead_steps', 'turn_lookahead_steps'):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f'{name} must be an integer number of steps >= 0, got {value!r}')
+        steps = self.speed_lookahead_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ValueError(
+                f'speed_lookahead_steps must be an integer number of steps >= 0, got {steps!r}'
+            )
 
     def policy_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of ``Policy.step`` that these settings fix
@@ -378,19 +375,13 @@ def from_plan(plan, settings: ControlSettings) -> ControlDecision:
 
 def command_lookahead(plan, settings: ControlSettings) -> tuple[float, float]:
     """(v, w) to send from ``plan``: ``plan.cmd``, with v replaced by the final plan's forward
-    speed ``speed_lookahead_steps`` actions ahead and w by its turn rate
-    ``turn_lookahead_steps`` ahead (the last action when the plan is shorter). Only for a plan
-    Spatial Perception sees no risk along: a risky one (corrected, stop turn or not) keeps
-    ``plan.cmd``. Not clamped (``from_plan`` does that)."""
+    speed ``speed_lookahead_steps`` actions ahead (the last action when the plan is shorter).
+    Only for a plan Spatial Perception sees no risk along: a risky one (corrected, stop turn or
+    not) keeps ``plan.cmd``. Not clamped (``from_plan`` does that)."""
     v, w = (float(c) for c in plan.cmd)
-    js, jw = settings.speed_lookahead_steps, settings.turn_lookahead_steps
-    if (js or jw) and not plan.risky and not plan.stopped:
-        actions = plan.actions
-        last = len(actions) - 1
-        if js:
-            v = float(actions[min(js, last)][0])
-        if jw:
-            w = float(actions[min(jw, last)][1])
+    steps = settings.speed_lookahead_steps
+    if steps and not plan.risky and not plan.stopped:
+        v = float(plan.actions[min(steps, len(plan.actions) - 1)][0])
     return v, w
 
 

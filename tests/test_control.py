@@ -437,14 +437,12 @@ def _ramp_plan(**kw):
     return dataclasses.replace(make_plan((0.05, 0.0), **kw), actions=actions)
 
 
-def test_command_lookahead_takes_v_and_w_from_the_actions_named_worked_by_hand():
+def test_command_lookahead_takes_v_from_the_action_named_worked_by_hand():
     plan = _ramp_plan()
     first = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5)
     assert command_lookahead(plan, first) == (0.05, 0.0)  # the default: plan.cmd as it is
     ahead = ControlSettings(max_linear_speed=1.0, max_angular_speed=1.5, speed_lookahead_steps=2)
     assert command_lookahead(plan, ahead) == (pytest.approx(0.15), 0.0)  # v of action 2, w of 0
-    both = dataclasses.replace(ahead, turn_lookahead_steps=1)
-    assert command_lookahead(plan, both) == (pytest.approx(0.15), pytest.approx(0.1))
     past = dataclasses.replace(ahead, speed_lookahead_steps=20)
     assert command_lookahead(plan, past)[0] == pytest.approx(0.4)  # beyond H: the last action
     d = from_plan(plan, dataclasses.replace(ahead, speed_lookahead_steps=7, max_linear_speed=0.3))

@@ -17,7 +17,6 @@ from ea_nav_core.control import (
     DEFAULT_GOAL_TOLERANCE_M,
     DEFAULT_RISK_SPEED_FLOOR,
     DEFAULT_SPEED_LOOKAHEAD_STEPS,
-    DEFAULT_TURN_LOOKAHEAD_STEPS,
     ControlDecision,
     ControlSettings,
     plan_and_decide,
@@ -103,7 +102,6 @@ class PolicyController:
         correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M,
         risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR,
         speed_lookahead_steps: int = DEFAULT_SPEED_LOOKAHEAD_STEPS,
-        turn_lookahead_steps: int = DEFAULT_TURN_LOOKAHEAD_STEPS,
         guard=None,
         start_scan: bool = False,
         scan_goal_margin: float = 0.0,
@@ -124,7 +122,6 @@ class PolicyController:
             correction_min_clearance_m=correction_min_clearance_m,
             risk_speed_floor=risk_speed_floor,
             speed_lookahead_steps=speed_lookahead_steps,
-            turn_lookahead_steps=turn_lookahead_steps,
         )
         self.guard = guard  # an ``ea_nav_core.safety.DepthGuard`` or None
         self.scan = None

@@ -24,7 +24,6 @@ from ea_nav_core.control import (
     DEFAULT_GOAL_CAPTURE_RADIUS_M,
     DEFAULT_RISK_SPEED_FLOOR,
     DEFAULT_SPEED_LOOKAHEAD_STEPS,
-    DEFAULT_TURN_LOOKAHEAD_STEPS,
 )
 from ea_nav_core.heading_scan import DEFAULT_SCAN_ACCEPT_SCORE
 
@@ -51,9 +50,8 @@ class PolicySpec:
     # ``ea_nav_core.control.ControlSettings``: None turns each off (the paper's rule)
     correction_min_clearance_m: float | None = DEFAULT_CORRECTION_MIN_CLEARANCE_M
     risk_speed_floor: float | None = DEFAULT_RISK_SPEED_FLOOR
-    # ``ea_nav_core.control.ControlSettings``: which action of the plan gives v and w
+    # ``ea_nav_core.control.ControlSettings``: which action of the plan gives the speed sent
     speed_lookahead_steps: int = DEFAULT_SPEED_LOOKAHEAD_STEPS
-    turn_lookahead_steps: int = DEFAULT_TURN_LOOKAHEAD_STEPS
     depth_guard: bool = True  # ``ea_nav_core.safety.DepthGuard`` on the command
     guard_margin_m: float | None = None  # its clearance (``GuardConfig.margin_m``); None: default
     start_scan: bool = False  # look around before driving (``ea_nav_core.heading_scan``)
@@ -155,7 +153,6 @@ def make_controller(method: str, profile, world, image_size: int):
         correction_min_clearance_m=spec.correction_min_clearance_m,
         risk_speed_floor=spec.risk_speed_floor,
         speed_lookahead_steps=spec.speed_lookahead_steps,
-        turn_lookahead_steps=spec.turn_lookahead_steps,
         guard=guard,
         start_scan=spec.start_scan,
         scan_goal_margin=spec.scan_goal_margin,
