@@ -375,6 +375,10 @@ def _trace(args: argparse.Namespace) -> int:
             f'[ea-nav trace] --size {args.size!r}: choose one of {list(BODY_SCALE_FACTORS)} '
             "or '' (the robot's own body)"
         )
+    if args.speed_lookahead_steps < 0 or args.max_steps < 0 or args.every < 1:
+        raise SystemExit(
+            '[ea-nav trace] --speed-lookahead-steps and --max-steps must be >= 0, --every >= 1'
+        )
     result = trace_episode(
         checkpoint,
         args.kind,

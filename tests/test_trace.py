@@ -57,10 +57,11 @@ def test_csv_and_table(traced):
     assert [int(line.split('|')[1]) for line in body] == [1, 11, 21, 31, TICKS]
 
 
-def test_cli_names_a_bad_world_kind_or_size():
+def test_cli_names_a_bad_world_kind_size_or_count():
     for extra, word in (
         (['--kind', 'moon'], '--kind'),
         (['--kind', 'gap', '--size', 'XL'], '--size'),
+        (['--kind', 'gap', '--every', '0'], '--every'),
     ):
         result = subprocess.run(
             [sys.executable, '-m', 'ea_nav_core.cli', 'trace', '--seed', '1', *extra],
