@@ -75,16 +75,20 @@ def trace_episode(
     """Run ``ours_scan`` (the node's method) with ``checkpoint`` in world (``kind``, ``seed``)
     for ``robot`` (``size``: '' its own body, else 'Body' / 'Body+' / 'Body++') and record each
     tick. ``max_steps`` 0: the evaluation's step limit. In this process, one torch thread."""
-    import dataclasses
-
     from ea_nav_core.evaluate import parallel
     from ea_nav_core.evaluate.closed_loop import run_episode
     from ea_nav_core.policy import resolve_correction_threshold
     from ea_nav_core.sim.worlds import make_world
 
     tau = resolve_correction_threshold(checkpoint, None)
-    spec = parallel.PolicySpec(checkpoint, tau, True, 'full', start_scan=True)
-    spec = dataclasses.replace(spec, speed_lookahead_steps=int(speed_lookahead_steps))
+    spec = parallel.PolicySpec(
+        checkpoint,
+        tau,
+        True,
+        'full',
+        start_scan=True,
+        speed_lookahead_steps=int(speed_lookahead_steps),
+    )
     parallel._init({'ours_scan': spec}, threads=1)
     world = make_world(kind, int(seed))
     profile = parallel.body_profile(robot, size)

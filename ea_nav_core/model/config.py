@@ -90,10 +90,10 @@ _VECTORS = (
 
 # The gate term's logistic temperature, m: a 0.1 m error at the threshold is e^1 in odds.
 GATE_TEMPERATURE_M = 0.1
-# Fields added after checkpoints were shipped, with their defaults: to_json leaves a field out
-# while it holds its default, so a file written before the field existed is rewritten (an
-# average, a copy) to the same bytes; from_json fills it in from the default.
-_LATER_FIELDS = {'distance_gate_weight': 0.0}
+# Fields added after checkpoints were shipped: to_json leaves such a field out while it holds
+# its dataclass default, so a file written before the field existed is rewritten (an average, a
+# copy) to the same bytes; from_json fills it in from the default.
+_LATER_FIELDS = ('distance_gate_weight',)
 
 
 @dataclass(frozen=True)
@@ -276,8 +276,9 @@ class EANavConfig:
 
     def to_json(self) -> str:
         data = asdict(self)
-        for name, default in _LATER_FIELDS.items():
-            if data[name] == default:
+        defaults = {f.name: f.default for f in fields(self)}
+        for name in _LATER_FIELDS:
+            if data[name] == defaults[name]:
                 del data[name]
         return json.dumps(data, sort_keys=True)
 
